@@ -6,6 +6,8 @@ through the Gymnasium API and to the policy through :class:`graspfom.policy.Poli
 
 from __future__ import annotations
 
+import os
+import resource
 import time
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
@@ -41,6 +43,16 @@ def _id_or_none(value: Any) -> int | None:
     return None if value is None or int(value) < 0 else int(value)
 
 
+def _rss_mb() -> float:
+    """Resident memory of this process now [MiB] (Linux /proc; elsewhere the peak from getrusage)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux, bytes on macOS
+        return peak / 2**10 if os.uname().sysname != "Darwin" else peak / 2**20
+
+
 def _timings(prefix: str, timings: Mapping[str, float]) -> dict[str, float]:
     return {f"t_{prefix}{k}": float(v) for k, v in timings.items()}
 
@@ -52,7 +64,13 @@ def run_episode(
     metrics_fn: MetricsFn | None = None,
     on_attempt: Callable[[int], None] | None = None,
 ) -> EpisodeResult:
-    """Runs one episode to its end and returns its attempt rows and episode row (design.md schema)."""
+    """Runs one episode to its end and returns its attempt rows and episode row (design.md schema).
+
+    Besides the schema the episode row has ``t_episode`` (wall seconds) and ``host_pid`` / ``host_rss_mb``
+    (the process that ran it and its resident memory [MiB] at the end): machine facts, like the ``t_*``
+    timings, that differ between runs of the same episode.
+    """
+    t_start = time.perf_counter()
     base = {"env_id": key.env_id, "policy": key.policy, "config_hash": key.config_hash, "seed": key.seed,
             "episode": key.episode}
     obs, info = env.reset(seed=key.seed, options={"episode": key.episode})
@@ -101,5 +119,8 @@ def run_episode(
         truncated=bool(truncated),
         end_reason=end_reason or str(info.get("end_reason", "")),
         error="",
+        t_episode=time.perf_counter() - t_start,
+        host_pid=os.getpid(),
+        host_rss_mb=round(_rss_mb(), 1),
     )
     return result

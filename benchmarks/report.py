@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.records import read_jsonl  # noqa: E402
-from benchmarks.summary import summarize  # noqa: E402
+from benchmarks.summary import memory_trend, summarize  # noqa: E402
 
 OUTCOME_ORDER = ("success", "multiple", "empty", "slipped", "collision", "unreachable", "invalid")
 
@@ -126,6 +126,12 @@ def write_report(run_dirs: Sequence[str | Path], out: str | Path, videos: Sequen
         lines += ["| run | " + " | ".join(stages) + " |", "|---" * (len(stages) + 1) + "|"]
         for label, s in zip(labels, summaries):
             lines.append(f"| {label} | " + " | ".join(f"{s['time_s'].get(k, float('nan')):.3f}" for k in stages) + " |")
+    mem = [(label, m) for label, (_, _, e, _) in zip(labels, loaded) for m in memory_trend(e)]
+    if mem:
+        lines += ["", "## Worker memory (resident, MiB)", "",
+                  "| run | pid | episodes | first | last | max | growth per 100 episodes |", "|---" * 7 + "|"]
+        lines += [f"| {label} | {m['pid']} | {m['episodes']} | {m['first_mb']:.0f} | {m['last_mb']:.0f} | "
+                  f"{m['max_mb']:.0f} | {m['slope_mb_per_100']:+.1f} |" for label, m in mem]
     if videos:
         lines += ["", "## Videos", ""] + [f"- [{Path(v).name}]({Path(v).relative_to(out)})" for v in videos]
     path = out / "report.md"

@@ -28,6 +28,27 @@ def _rows_by_episode(rows: Iterable[Mapping]) -> dict[tuple[int, int], list[Mapp
     return out
 
 
+def memory_trend(episodes: Iterable[Mapping], skip: int = 3) -> list[dict]:
+    """Resident memory of each worker process over a run, from the episode rows' ``host_*`` fields.
+
+    One dict per ``host_pid`` (rows in the order they were written): ``episodes``, ``first_mb``, ``last_mb``,
+    ``max_mb`` and ``slope_mb_per_100`` — the least-squares growth per 100 episodes after the first ``skip``
+    (imports, GL contexts and caches fill up during those). A flat worker has a slope near 0. A resumed run
+    mixes processes; each pid is its own line. Rows without ``host_rss_mb`` (older runs) are ignored.
+    """
+    by_pid: dict[int, list[float]] = {}
+    for e in episodes:
+        if e.get("host_rss_mb") is not None and e.get("host_pid") is not None:
+            by_pid.setdefault(int(e["host_pid"]), []).append(float(e["host_rss_mb"]))
+    out = []
+    for pid, rss in by_pid.items():
+        tail = np.asarray(rss[skip:])
+        slope = float(np.polyfit(np.arange(len(tail)), tail, 1)[0] * 100) if len(tail) >= 3 else float("nan")
+        out.append({"pid": pid, "episodes": len(rss), "first_mb": rss[0], "last_mb": rss[-1], "max_mb": max(rss),
+                    "slope_mb_per_100": slope})
+    return out
+
+
 def summarize(attempts: list[Mapping], episodes: list[Mapping], rng: np.random.Generator) -> dict:
     """The summary dict of one run (what ``summary.json`` holds)."""
     n_att = len(attempts)

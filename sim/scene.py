@@ -23,6 +23,10 @@ PANDA_BASE = (-0.50, 0.0, 0.0)
 #: Floating-hand park position of the tcp [m]: above and behind the workspace, out of view.
 FLOATING_PARK = (-0.30, 0.0, 0.50)
 TABLE_HALF = (0.80, 0.60, 0.025)
+#: Table contact (timeconst [s], dampratio): MuJoCo's default 0.02 s. Mixed with the objects' 0.01 s this gives
+#: table contacts a 0.015 s time constant (7.5 steps of 2 ms). The stiffer 0.01 s let the contact set of flat
+#: bottoms (soup can, potted meat can) flicker at ~1 mm/s at rest; see tests/test_assets_ycb_resting.py.
+TABLE_SOLREF = (0.02, 1.0)
 WALL_THICKNESS = 0.01
 #: Largest offscreen framebuffer (render_view and 1280×720 cameras fit).
 MAX_OFFSCREEN = (1280, 960)
@@ -65,7 +69,7 @@ def _table_and_lights(spec: mujoco.MjSpec) -> None:
     hx, hy, hz = TABLE_HALF
     wb.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hx, hy, hz], pos=[0.0, 0.0, -hz],
                 rgba=[0.62, 0.55, 0.45, 1.0], group=0, condim=3, friction=[0.6, 0.005, 1e-4],
-                solref=[0.01, 1.0], solimp=[0.95, 0.99, 0.001, 0.5, 2.0])
+                solref=list(TABLE_SOLREF), solimp=[0.95, 0.99, 0.001, 0.5, 2.0])
 
 
 def _walls(spec: mujoco.MjSpec, walls: tuple) -> list[str]:

@@ -1,6 +1,6 @@
 """Every object of the default ``ycb`` set loads from the shipped hulls (no CoACD) and rests stably on a
-table plane in MuJoCo: dropped from 5 cm it settles within 2 s, then for 0.5 s neither sinks > 2 mm into
-the table nor moves its centre of mass faster than 1 mm/s."""
+the benchmark's own table (the scene :class:`sim.Simulator` builds): dropped from 5 cm it settles within 2 s,
+then for 0.5 s neither sinks > 2 mm into the table nor moves its centre of mass faster than 1 mm/s."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from assets.sets import load_object_set
-from sim.objects import add_object
+from sim import SimConfig, Simulator
 
 DROP_M = 0.05
 SETTLE_S = 2.0
@@ -17,25 +17,11 @@ WATCH_S = 0.5
 MAX_SINK_M = 0.002
 MAX_SPEED_M_S = 0.001
 
-#: Known failures, each with its measured cause. strict=True: the test fails loudly once they are fixed.
-#: Both settle to 0.0 mm/s with pyramidal friction cones; the scene here uses the sim's elliptic cones
-#: (impratio 10), so the fix is a sim-level choice.
-KNOWN_UNSTABLE = {
-    "025_mug": "com jitters at ~3 mm/s without drifting (position constant to 0.01 mm): MuJoCo gives the "
-               "plane-hull pair 3 contacts and the chosen set alternates between two triangles, one of which "
-               "leaves the com outside",
-    "032_knife": "com jitters at 1-5 mm/s without drifting, rocking about its long axis on the blade edge "
-                 "(5 contacts); the same resting-contact chatter as the mug",
-}
-
 
 def _cases():
     from assets.catalog import default_ycb_rows
 
-    for row in default_ycb_rows():
-        reason = KNOWN_UNSTABLE.get(row.ycb_name)
-        marks = [pytest.mark.xfail(strict=True, reason=reason)] if reason else []
-        yield pytest.param(row.ycb_name, marks=marks, id=row.ycb_name)
+    return [row.ycb_name for row in default_ycb_rows()]
 
 
 @pytest.fixture(scope="module")
@@ -55,27 +41,31 @@ def ycb(tmp_path_factory):
             os.environ["GRASPFOM_CACHE"] = old
 
 
-def _scene(asset) -> tuple[mujoco.MjModel, mujoco.MjData]:
-    spec = mujoco.MjSpec()
-    spec.compiler.degree = False
-    spec.option.timestep = 0.002
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.option.impratio = 10
-    spec.worldbody.add_geom(name="table", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[1, 1, 0.05],
-                            friction=[0.8, 0.01, 1e-4])
-    lowest = min(float(p.vertices[:, 2].min()) for p in asset.collision)
+def _drop(asset, R: np.ndarray) -> Simulator:
+    """The benchmark's own scene (table, contact settings, options; the floating hand parked out of the way)
+    with ``asset`` rotated by ``R`` and its lowest hull point ``DROP_M`` above the table at the origin."""
+    lowest = min(float((p.vertices @ R.T)[:, 2].min()) for p in asset.collision)
     T_world_obj = np.eye(4)
+    T_world_obj[:3, :3] = R
     T_world_obj[2, 3] = DROP_M - lowest
-    add_object(spec, asset, "obj", T_world_obj)
-    model = spec.compile()
-    return model, mujoco.MjData(model)
+    return Simulator([asset], [T_world_obj], SimConfig(robot="floating"))
 
 
-def _lowest_point(model, data, asset) -> float:
-    body = model.body("obj").id
-    R, p = data.xmat[body].reshape(3, 3), data.xpos[body]
-    return min(float((part.vertices @ R.T + p)[:, 2].min()) for part in asset.collision)
+def _watch(sim: Simulator, settle_s: float) -> tuple[float, float, float]:
+    """Steps ``settle_s``, then ``WATCH_S`` more; returns (max com speed [m/s], lowest, highest low point [m])."""
+    model, data = sim.model, sim.data
+    body = int(sim.obj_body[0])
+    sim.step(int(settle_s / model.opt.timestep))
+    speeds, lows = [], []
+    vel = np.zeros(6)
+    for _ in range(int(WATCH_S / model.opt.timestep)):
+        sim.step(1)
+        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, body, vel, 0)
+        r_com = data.xipos[body] - data.xpos[body]  # velocity of the centre of mass, world frame
+        speeds.append(np.linalg.norm(vel[3:] + np.cross(vel[:3], r_com)))
+        lows.append(sim.lowest_point(0))
+    assert np.all(np.isfinite(data.qpos))
+    return max(speeds), min(lows), max(lows)
 
 
 def test_every_ycb_object_loads_with_properties(ycb):
@@ -88,22 +78,21 @@ def test_every_ycb_object_loads_with_properties(ycb):
         assert a.friction == 0.8 and a.graspnet_id is not None
 
 
-@pytest.mark.parametrize("name", list(_cases()))
+@pytest.mark.parametrize("name", _cases())
 def test_ycb_object_rests_stably(ycb, name):
+    speed, low, high = _watch(_drop(ycb.get(name), np.eye(3)), SETTLE_S)
+    assert high < 0.5e-3, f"{name} has not landed: lowest hull point {1000 * high:.2f} mm above the table"
+    assert -low < MAX_SINK_M, f"{name} sinks {-1000 * low:.2f} mm into the table"
+    assert speed < MAX_SPEED_M_S, f"{name} still moves at {1000 * speed:.2f} mm/s after {SETTLE_S} s"
+
+
+@pytest.mark.parametrize("name", ["005_tomato_soup_can", "010_potted_meat_can", "024_bowl", "025_mug",
+                                  "032_knife", "065-d_cups"])
+def test_flat_and_thin_objects_rest_in_any_yaw(ycb, name):
+    """Objects whose resting contact set can flicker (flat bottoms, a blade edge, a handle) stay below the
+    jitter limit for several yaws, not only for the file orientation."""
     asset = ycb.get(name)
-    model, data = _scene(asset)
-    body = model.body("obj").id
-    n_settle, n_watch = int(SETTLE_S / model.opt.timestep), int(WATCH_S / model.opt.timestep)
-    mujoco.mj_step(model, data, n_settle)
-    speeds, lows = [], []
-    vel = np.zeros(6)
-    for _ in range(n_watch):
-        mujoco.mj_step(model, data)
-        mujoco.mj_objectVelocity(model, data, mujoco.mjtObj.mjOBJ_BODY, body, vel, 0)
-        r_com = data.xipos[body] - data.xpos[body]  # velocity of the centre of mass, world frame
-        speeds.append(np.linalg.norm(vel[3:] + np.cross(vel[:3], r_com)))
-        lows.append(_lowest_point(model, data, asset))
-    assert np.all(np.isfinite(data.qpos))
-    assert max(lows) < 0.5e-3, f"{name} has not landed: lowest hull point {1000 * max(lows):.2f} mm above the table"
-    assert -min(lows) < MAX_SINK_M, f"{name} sinks {-1000 * min(lows):.2f} mm into the table"
-    assert max(speeds) < MAX_SPEED_M_S, f"{name} still moves at {1000 * max(speeds):.2f} mm/s after {SETTLE_S} s"
+    for yaw in (0.7, 2.1, 4.0):
+        c, s = np.cos(yaw), np.sin(yaw)
+        speed, low, _ = _watch(_drop(asset, np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])), SETTLE_S)
+        assert -low < MAX_SINK_M and speed < MAX_SPEED_M_S, (name, yaw, speed, low)

@@ -47,9 +47,10 @@ def test_samples_lie_on_their_objects_in_the_camera_frame(generated):
 
 def test_targets_describe_grasps_that_reach_into_the_object(generated):
     from assets import load_object_set
+    from assets.sdf import object_sdf
 
     _, ds = generated
-    com = {a.name: np.asarray(a.com, dtype=np.float64) for a in load_object_set("ycb:seen").objects}
+    assets = {a.name: a for a in load_object_set("ycb:seen").objects}
     cfg = MODEL_PRESETS[CFG.preset]
     total_pos = 0
     for i in range(len(ds)):
@@ -62,10 +63,14 @@ def test_targets_describe_grasps_that_reach_into_the_object(generated):
         total_pos += int(pos.sum())
         assert s.quality[pos].min() > 0 and s.graspness.max() > 0
         R, depth = decode_pose_targets(s.pose[pos], cfg)
-        centre = transform_points(s.T_cam_obj, com[s.name][None])[0]
-        to_centre = centre - s.points[pos]
-        # approach x points from the surface point into the object, for nearly every positive point
-        assert np.mean(np.sum(R[:, :, 0] * to_centre, axis=1) > 0) > 0.9, s.name
+        # the approach line (x) from each positive surface point enters the object within 4 cm (object frame;
+        # a direction test towards the centre of mass would fail on curved objects such as the banana)
+        T_obj_cam = invert_transform(s.T_cam_obj)
+        p_obj = transform_points(T_obj_cam, s.points[pos].astype(np.float64))
+        x_obj = R[:, :, 0] @ T_obj_cam[:3, :3].T
+        sdf = object_sdf(assets[s.name])
+        along = np.stack([sdf.query(p_obj + step * x_obj) for step in np.linspace(0.002, 0.04, 20)], axis=1)
+        assert np.mean(along.min(axis=1) < 0) > 0.95, s.name
         assert np.all((depth >= 0.01 - 1e-6) & (depth <= 0.04 + 1e-6))
         assert len(s.anchor_poses) > 0
     assert total_pos > 50
