@@ -179,6 +179,11 @@ class SimConfig:
         noslip_iterations: MuJoCo noslip solver iterations from closing to the end of the hold/shake
             (removes creep in held objects; off otherwise, as it doubles the step cost in clutter).
         settle_tol: object speed below which the scene is at rest [m/s].
+        sleep: MuJoCo island sleeping. An object (with what rests on it) whose velocities stay below 1 mm/s
+            (``mjOption.sleep_tolerance`` 1e-3, weighted by each dof's length) for 10 steps stops being
+            integrated until an awake body touches it, its pose is set, or a force is applied. The arm never
+            sleeps. It leaves resting objects where they are and cuts the step cost of an attempt in a resting
+            pile by ~2.5x; ``False`` integrates every object every step.
     """
 
     robot: str = "panda"
@@ -199,6 +204,7 @@ class SimConfig:
     ik_rot_tol: float = math.radians(1.0)
     noslip_iterations: int = 2
     settle_tol: float = 0.005
+    sleep: bool = True
 
     def __post_init__(self) -> None:
         if self.robot not in ROBOT_MODES:
@@ -226,8 +232,9 @@ class SimConfig:
                               f"({self.lift_height})")
         if self.grip_force > 200.0:
             raise ConfigError(f"SimConfig.grip_force must be <= 200 N, got {self.grip_force!r}")
-        if not isinstance(self.shake, bool):
-            raise ConfigError(f"SimConfig.shake must be a bool, got {self.shake!r}")
+        for name in ("shake", "sleep"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"SimConfig.{name} must be a bool, got {getattr(self, name)!r}")
         n = self.noslip_iterations
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 0 <= int(n) <= 50:
             raise ConfigError(f"SimConfig.noslip_iterations must be an int in [0, 50], got {n!r}")

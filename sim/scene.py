@@ -46,6 +46,8 @@ def _options(spec: mujoco.MjSpec, config: SimConfig) -> None:
     opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     opt.impratio = 10.0
     opt.noslip_iterations = 0  # switched on by the attempt while the hand holds something
+    if config.sleep:
+        opt.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
     spec.stat.extent = 1.0
     spec.stat.center = [0.0, 0.0, 0.1]
     vis = spec.visual

@@ -38,7 +38,11 @@ ON_TABLE_MAX_HEIGHT = 0.30
 
 @dataclass(frozen=True)
 class Snapshot:
-    """Full physics state plus the in-place model edits (removed slots, walls)."""
+    """Full physics state plus the in-place model edits (removed slots, walls).
+
+    MuJoCo's state vector holds no sleep state, so taking and restoring a snapshot both wake every tree:
+    a replay from a snapshot starts exactly as the run after taking it did.
+    """
 
     state: np.ndarray
     removed: frozenset[int]
@@ -189,8 +193,23 @@ class Simulator:
                 break
         return speed
 
+    def wake(self) -> None:
+        """Wakes every sleeping object (see ``SimConfig.sleep``); they fall asleep again once at rest.
+
+        Uses MuJoCo's own rule that a tree with an applied force cannot sleep: a force too small to change
+        anything is applied for one kinematics pass (which wakes the islands and updates the sleep arrays).
+        """
+        d = self.data
+        if not np.any(d.tree_asleep >= 0):
+            return
+        applied = d.qfrc_applied.copy()
+        d.qfrc_applied[:] = np.where(applied == 0.0, 1e-300, applied)
+        mujoco.mj_kinematics(self.model, d)
+        d.qfrc_applied[:] = applied
+
     def snapshot(self) -> Snapshot:
         """Full physics state (``mjSTATE_INTEGRATION``) plus removed slots and wall state."""
+        self.wake()
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         state = np.empty(mujoco.mj_stateSize(self.model, spec))
         mujoco.mj_getState(self.model, self.data, state, spec)
@@ -205,6 +224,7 @@ class Simulator:
         objs = self.geom_slot >= 0
         m.geom_contype[objs], m.geom_conaffinity[objs], m.geom_group[objs] = contype[objs], conaff[objs], group[objs]
         m.body_gravcomp[:] = gravcomp
+        self.wake()
         mujoco.mj_setState(m, self.data, snapshot.state, mujoco.mjtState.mjSTATE_INTEGRATION)
         self._removed = set(snapshot.removed)
         for k in self._removed:

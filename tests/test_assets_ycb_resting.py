@@ -43,12 +43,14 @@ def ycb(tmp_path_factory):
 
 def _drop(asset, R: np.ndarray) -> Simulator:
     """The benchmark's own scene (table, contact settings, options; the floating hand parked out of the way)
-    with ``asset`` rotated by ``R`` and its lowest hull point ``DROP_M`` above the table at the origin."""
+    with ``asset`` rotated by ``R`` and its lowest hull point ``DROP_M`` above the table at the origin.
+
+    Sleeping is off: a sleeping object has zero velocity by definition, and the test is about the contacts."""
     lowest = min(float((p.vertices @ R.T)[:, 2].min()) for p in asset.collision)
     T_world_obj = np.eye(4)
     T_world_obj[:3, :3] = R
     T_world_obj[2, 3] = DROP_M - lowest
-    return Simulator([asset], [T_world_obj], SimConfig(robot="floating"))
+    return Simulator([asset], [T_world_obj], SimConfig(robot="floating", sleep=False))
 
 
 def _watch(sim: Simulator, settle_s: float) -> tuple[float, float, float]:
