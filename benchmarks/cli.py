@@ -99,10 +99,10 @@ def cmd_ablate(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from benchmarks.report import load_run, summary_table
+    from benchmarks.report import load_runs, summary_table
     from benchmarks.summary import compare_runs, summarize
 
-    runs = [load_run(p) for p in args.runs]
+    runs = load_runs(args.runs)
     print(summary_table([r[0] for r in runs], [summarize(r[1], r[2], np.random.default_rng(0)) for r in runs]))
     ref = runs[0]
     for other in runs[1:]:

@@ -18,6 +18,24 @@ from benchmarks.summary import memory_trend, summarize  # noqa: E402
 OUTCOME_ORDER = ("success", "multiple", "empty", "slipped", "collision", "unreachable", "invalid")
 
 
+def run_labels(paths: Sequence[str | Path]) -> list[str]:
+    """A short distinct label per run folder: its name, with as many parent folders as it takes to tell
+    runs with the same name apart (``sleep_on/topdown`` vs ``sleep_off/topdown``)."""
+    parts = [Path(p).resolve().parts for p in paths]
+    depth = 1
+    while depth < max(len(p) for p in parts):
+        labels = ["/".join(p[-depth:]) for p in parts]
+        if len(set(labels)) == len(labels):
+            return labels
+        depth += 1
+    return ["/".join(p) for p in parts]
+
+
+def load_runs(paths: Sequence[str | Path]) -> list[tuple[str, list[dict], list[dict], dict]]:
+    """:func:`load_run` of each folder, labelled by :func:`run_labels`."""
+    return [(label, *load_run(p)[1:]) for label, p in zip(run_labels(paths), paths)]
+
+
 def load_run(path: str | Path) -> tuple[str, list[dict], list[dict], dict]:
     """(label, attempts, episodes, config) of a run folder; raises naming a folder that is not a run."""
     path = Path(path)
@@ -105,7 +123,7 @@ def write_report(run_dirs: Sequence[str | Path], out: str | Path, videos: Sequen
     """Writes ``out/report.md`` and its PNGs; returns the report path."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    loaded = [load_run(p) for p in run_dirs]
+    loaded = load_runs(run_dirs)
     labels = [lbl for lbl, *_ in loaded]
     summaries = [summarize(a, e, np.random.default_rng(0)) for _, a, e, _ in loaded]
     _plot_success(labels, summaries, out / "success.png")

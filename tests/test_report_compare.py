@@ -71,3 +71,11 @@ def test_report_and_compare_cli(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "A only 12, B only 0" in out and "a real difference" in out
     assert cli_main(["compare", str(tmp_path / "missing")]) == 2
+
+
+def test_runs_with_the_same_folder_name_get_distinct_labels(tmp_path):
+    from benchmarks.report import run_labels
+
+    a, b, c = tmp_path / "sleep_on" / "topdown", tmp_path / "sleep_off" / "topdown", tmp_path / "x" / "oracle"
+    assert run_labels([a, b, c]) == ["sleep_on/topdown", "sleep_off/topdown", "x/oracle"]
+    assert run_labels([a, c]) == ["topdown", "oracle"]

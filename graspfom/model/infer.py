@@ -214,8 +214,8 @@ class GraspFoMPredictor:
             grasps = self._object_grasps(enc, b, phi[b], seeds[b], x0[b], prep, observations[i].object_id, scene)
             mesh = None
             if with_mesh:
-                z = enc.latent_updated[b : b + 1]
-                mesh = extract_mesh(lambda q: self.model.surface_logits(z, q), prep.scale, prep.shift,
+                features = self.model.h_surf.feature_grid(enc.latent_updated[b : b + 1])  # once per object
+                mesh = extract_mesh(lambda q: self.model.h_surf.query(features, q), prep.scale, prep.shift,
                                     prep.R_cam_lat, cfg.mesh_resolution)
             reason = "" if len(grasps) else "no grasp hypothesis survived the collision filter"
             out.append(ObjectPrediction(grasps=grasps, mesh=mesh, reason=reason,
