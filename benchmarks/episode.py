@@ -6,6 +6,8 @@ through the Gymnasium API and to the policy through :class:`graspfom.policy.Poli
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import os
 import resource
 import time
@@ -41,6 +43,26 @@ class EpisodeResult:
 def _id_or_none(value: Any) -> int | None:
     """The envs write −1 for "none" (vector envs need a fixed type); rows use null."""
     return None if value is None or int(value) < 0 else int(value)
+
+
+@functools.lru_cache(maxsize=1)
+def _malloc_trim() -> Callable[[int], int] | None:
+    try:
+        return ctypes.CDLL("libc.so.6").malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return None
+
+
+def _release_free_heap() -> None:
+    """Returns freed heap pages to the OS (glibc ``malloc_trim``; a no-op elsewhere).
+
+    Every episode compiles a new MuJoCo model and frees the old one; glibc keeps much of that freed
+    memory mapped, so without this a worker's resident size creeps up by fragmentation although its live
+    memory is flat (measured: 600 → 640 MiB over 120 episodes untrimmed, 505–525 MiB trimmed).
+    """
+    trim = _malloc_trim()
+    if trim is not None:
+        trim(0)
 
 
 def _rss_mb() -> float:
@@ -119,6 +141,9 @@ def run_episode(
         truncated=bool(truncated),
         end_reason=end_reason or str(info.get("end_reason", "")),
         error="",
+    )
+    _release_free_heap()
+    result.episode.update(
         t_episode=time.perf_counter() - t_start,
         host_pid=os.getpid(),
         host_rss_mb=round(_rss_mb(), 1),

@@ -147,9 +147,12 @@ def write_report(run_dirs: Sequence[str | Path], out: str | Path, videos: Sequen
     mem = [(label, m) for label, (_, _, e, _) in zip(labels, loaded) for m in memory_trend(e)]
     if mem:
         lines += ["", "## Worker memory (resident, MiB)", "",
-                  "| run | pid | episodes | first | last | max | growth per 100 episodes |", "|---" * 7 + "|"]
-        lines += [f"| {label} | {m['pid']} | {m['episodes']} | {m['first_mb']:.0f} | {m['last_mb']:.0f} | "
-                  f"{m['max_mb']:.0f} | {m['slope_mb_per_100']:+.1f} |" for label, m in mem]
+                  "Growth is fitted over each worker's second half of episodes (the first half fills the "
+                  "per-object caches).", "",
+                  "| run | pid | episodes | first | half-way | last | max | growth per 100 episodes |",
+                  "|---" * 8 + "|"]
+        lines += [f"| {label} | {m['pid']} | {m['episodes']} | {m['first_mb']:.0f} | {m['half_mb']:.0f} | "
+                  f"{m['last_mb']:.0f} | {m['max_mb']:.0f} | {m['slope_mb_per_100']:+.1f} |" for label, m in mem]
     if videos:
         lines += ["", "## Videos", ""] + [f"- [{Path(v).name}]({Path(v).relative_to(out)})" for v in videos]
     path = out / "report.md"

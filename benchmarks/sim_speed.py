@@ -24,12 +24,12 @@ from sim.primitives import box_asset, cylinder_asset, resting_pose, ycb_asset  #
 R_TOP = np.stack([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]], axis=1)
 
 
-def five_object_scene(robot: str = "panda", camera: CameraConfig | None = None) -> Simulator:
+def five_object_scene(robot: str = "panda", camera: CameraConfig | None = None, sleep: bool = True) -> Simulator:
     assets = [box_asset(name="box_a"), box_asset((0.04, 0.06, 0.03), 0.15, name="box_b"), cylinder_asset(),
               ycb_asset("061_foam_brick"), cylinder_asset(0.025, 0.1, 0.15, name="can")]
     xy = [(0.0, 0.0), (0.12, 0.1), (-0.1, 0.12), (0.1, -0.12), (-0.12, -0.1)]
     poses = [resting_pose(a, p, 0.3 * i) for i, (a, p) in enumerate(zip(assets, xy))]
-    cfg = SimConfig(robot=robot) if camera is None else SimConfig(robot=robot, camera=camera)
+    cfg = SimConfig(robot=robot, sleep=sleep) if camera is None else SimConfig(robot=robot, camera=camera, sleep=sleep)
     return Simulator(assets, poses, cfg)
 
 
@@ -43,8 +43,8 @@ def top_grasp_row(sim: Simulator, slot: int, width: float) -> np.ndarray:
     return g.transformed(invert_transform(sim.config.camera.T_world_cam)).array[0]
 
 
-def bench_step(robot: str, noslip: int) -> float:
-    sim = five_object_scene(robot)
+def bench_step(robot: str, noslip: int, sleep: bool) -> float:
+    sim = five_object_scene(robot, sleep=sleep)
     sim.settle(1.0)
     sim.model.opt.noslip_iterations = noslip
     n = 5000
@@ -98,9 +98,10 @@ def main() -> None:
     print("== mj_step rate, 5 objects at rest, dt 2 ms (noslip 0: transit/approach; 2: close..hold) ==")
     for robot in ("panda", "floating"):
         for noslip in (0, 2):
-            rate = bench_step(robot, noslip)
-            print(f"  {robot:9s} noslip {noslip} {rate:8.0f} steps/s  ({1e6 / rate:6.1f} us/step, "
-                  f"{rate * 0.002:5.1f}x real time)")
+            for sleep in (True, False):
+                rate = bench_step(robot, noslip, sleep)
+                print(f"  {robot:9s} noslip {noslip} sleep {'on ' if sleep else 'off'} {rate:8.0f} steps/s  "
+                      f"({1e6 / rate:6.1f} us/step, {rate * 0.002:5.1f}x real time)")
     print("== render time per frame [ms] (5-object scene, one reused context) ==")
     for w, h in ((640, 360), (1280, 720)):
         res = bench_render(w, h)

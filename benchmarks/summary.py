@@ -28,13 +28,15 @@ def _rows_by_episode(rows: Iterable[Mapping]) -> dict[tuple[int, int], list[Mapp
     return out
 
 
-def memory_trend(episodes: Iterable[Mapping], skip: int = 3) -> list[dict]:
+def memory_trend(episodes: Iterable[Mapping]) -> list[dict]:
     """Resident memory of each worker process over a run, from the episode rows' ``host_*`` fields.
 
-    One dict per ``host_pid`` (rows in the order they were written): ``episodes``, ``first_mb``, ``last_mb``,
-    ``max_mb`` and ``slope_mb_per_100`` — the least-squares growth per 100 episodes after the first ``skip``
-    (imports, GL contexts and caches fill up during those). A flat worker has a slope near 0. A resumed run
-    mixes processes; each pid is its own line. Rows without ``host_rss_mb`` (older runs) are ignored.
+    One dict per ``host_pid`` (rows in the order they were written): ``episodes``, ``first_mb``,
+    ``half_mb`` (at the middle episode), ``last_mb``, ``max_mb`` and ``slope_mb_per_100``: the least-squares
+    growth per 100 episodes over the second half. The first half fills the per-object caches (meshes,
+    hulls, SDFs, grasp labels of each object the first time it appears), so a leak shows as a slope in
+    the second half, not as the climb before it. NaN with fewer than 6 episodes. A resumed run mixes
+    processes; each pid is its own line. Rows without ``host_rss_mb`` (older runs) are ignored.
     """
     by_pid: dict[int, list[float]] = {}
     for e in episodes:
@@ -42,10 +44,10 @@ def memory_trend(episodes: Iterable[Mapping], skip: int = 3) -> list[dict]:
             by_pid.setdefault(int(e["host_pid"]), []).append(float(e["host_rss_mb"]))
     out = []
     for pid, rss in by_pid.items():
-        tail = np.asarray(rss[skip:])
-        slope = float(np.polyfit(np.arange(len(tail)), tail, 1)[0] * 100) if len(tail) >= 3 else float("nan")
-        out.append({"pid": pid, "episodes": len(rss), "first_mb": rss[0], "last_mb": rss[-1], "max_mb": max(rss),
-                    "slope_mb_per_100": slope})
+        tail = np.asarray(rss[len(rss) // 2:])
+        slope = float(np.polyfit(np.arange(len(tail)), tail, 1)[0] * 100) if len(rss) >= 6 else float("nan")
+        out.append({"pid": pid, "episodes": len(rss), "first_mb": rss[0], "half_mb": rss[len(rss) // 2],
+                    "last_mb": rss[-1], "max_mb": max(rss), "slope_mb_per_100": slope})
     return out
 
 

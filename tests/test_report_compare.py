@@ -79,3 +79,16 @@ def test_runs_with_the_same_folder_name_get_distinct_labels(tmp_path):
     a, b, c = tmp_path / "sleep_on" / "topdown", tmp_path / "sleep_off" / "topdown", tmp_path / "x" / "oracle"
     assert run_labels([a, b, c]) == ["sleep_on/topdown", "sleep_off/topdown", "x/oracle"]
     assert run_labels([a, c]) == ["topdown", "oracle"]
+
+
+def test_memory_trend_separates_cache_warm_up_from_a_leak():
+    from benchmarks.summary import memory_trend
+
+    warm = [600 + min(k, 20) * 10 for k in range(60)]  # fills caches for 20 episodes, then flat at 800
+    leak = [600 + 2.0 * k for k in range(60)]  # 2 MiB per episode throughout
+    rows = [{"host_pid": 1, "host_rss_mb": v} for v in warm] + [{"host_pid": 2, "host_rss_mb": v} for v in leak]
+    rows.append({"episode": 99})  # a row from before the field existed is ignored
+    by_pid = {m["pid"]: m for m in memory_trend(rows)}
+    assert by_pid[1]["first_mb"] == 600 and by_pid[1]["max_mb"] == 800 and by_pid[1]["half_mb"] == 800
+    assert by_pid[1]["slope_mb_per_100"] == pytest.approx(0.0, abs=1e-9)
+    assert by_pid[2]["slope_mb_per_100"] == pytest.approx(200.0)
