@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from graspfom.grasp import DEFAULT_GRIPPER, GripperGeometry
+from graspfom.grasp import DEFAULT_GRIPPER, WRIST_LENGTH, WRIST_RADIUS, GripperGeometry
 
 ROBOT_BIT = 1
 
@@ -71,7 +71,7 @@ class HandLayout:
     tcp_z: float
 
     @classmethod
-    def from_gripper(cls, g: GripperGeometry, wrist_length: float = 0.05) -> "HandLayout":
+    def from_gripper(cls, g: GripperGeometry, wrist_length: float = WRIST_LENGTH) -> "HandLayout":
         palm_back = wrist_length
         palm_inner = palm_back + g.finger_thickness
         return cls(wrist_length, palm_back, palm_inner, palm_inner + g.finger_length)
@@ -104,7 +104,7 @@ def add_hand(spec: mujoco.MjSpec, parent: mujoco.MjsBody, pos: list[float], quat
     hand = parent.add_body(name=f"{prefix}hand", pos=pos, quat=quat, gravcomp=1.0)
     dark, pad = (0.25, 0.25, 0.28, 1.0), (0.85, 0.85, 0.88, 1.0)
     _robot_geom(hand, f"{prefix}wrist", dark, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                size=[0.035, lay.wrist_length / 2, 0], pos=[0, 0, lay.wrist_length / 2], mass=0.45)
+                size=[WRIST_RADIUS, lay.wrist_length / 2, 0], pos=[0, 0, lay.wrist_length / 2], mass=0.45)
     _robot_geom(hand, f"{prefix}palm", dark, type=mujoco.mjtGeom.mjGEOM_BOX,
                 size=[g.outer_width / 2, g.finger_height / 2, g.finger_thickness / 2],
                 pos=[0, 0, (lay.palm_back + lay.palm_inner) / 2], mass=0.2)

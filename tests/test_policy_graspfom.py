@@ -21,7 +21,8 @@ def env():
 
 def test_predicts_ranked_camera_frame_grasps_and_meshes(tiny_checkpoint, env):
     obs, info = env.reset(seed=2)
-    policy = make_policy("graspfom", {"checkpoint": tiny_checkpoint, "N_ref": "2", "updater": "off"})
+    policy = make_policy("graspfom", {"checkpoint": tiny_checkpoint, "N_ref": "2", "updater": "off",
+                                      "sweep_filter": "off"})
     assert policy.predictor.config.num_refine == 2 and policy.predictor.model.updater is None
     policy.reset(np.random.default_rng(0))
     out = policy(obs)

@@ -26,19 +26,31 @@ def _random(overrides: Mapping[str, Any]):
     return RandomPolicy(apply_overrides(RandomConfig(), overrides))
 
 
-def _antipodal(overrides: Mapping[str, Any]):
-    from benchmarks.policies.antipodal import AntipodalConfig, AntipodalPolicy
+def _with_approach_filter(policy, enabled: bool):
+    from benchmarks.policies.approach import ApproachFiltered
 
-    return AntipodalPolicy(apply_overrides(AntipodalConfig(), overrides))
+    return ApproachFiltered(policy) if enabled else policy
+
+
+def _antipodal(overrides: Mapping[str, Any]):
+    """AntipodalConfig fields, and ``sweep_filter=on|off`` (benchmarks.policies.approach; on by default)."""
+    from benchmarks.policies.antipodal import AntipodalConfig, AntipodalPolicy
+    from benchmarks.policies.approach import split_filter_override
+
+    overrides, sweep = split_filter_override(overrides)
+    return _with_approach_filter(AntipodalPolicy(apply_overrides(AntipodalConfig(), overrides)), sweep)
 
 
 def _graspfom(overrides: Mapping[str, Any]):
-    """Policy fields (``checkpoint``, ``meshes``, ...) and model fields (``N_ref=2``, ``updater=off``, ...)."""
+    """Policy fields (``checkpoint``, ``meshes``, ...), model fields (``N_ref=2``, ``updater=off``, ...) and
+    ``sweep_filter=on|off`` (benchmarks.policies.approach; on by default)."""
     import dataclasses
 
+    from benchmarks.policies.approach import split_filter_override
     from graspfom.model import ModelConfig
     from graspfom.policy import MODEL_ALIASES, GraspFoMPolicy, GraspFoMPolicyConfig
 
+    overrides, sweep = split_filter_override(overrides)
     policy_fields = {f.name for f in dataclasses.fields(GraspFoMPolicyConfig)} - {"model"}
     config = apply_overrides(GraspFoMPolicyConfig(), {k: v for k, v in overrides.items() if k in policy_fields})
     model_overrides = {k: v for k, v in overrides.items() if k not in policy_fields}
@@ -46,7 +58,7 @@ def _graspfom(overrides: Mapping[str, Any]):
         typed = apply_overrides(ModelConfig(), model_overrides, aliases=MODEL_ALIASES)
         names = [MODEL_ALIASES.get(k, k) for k in model_overrides]
         config = dataclasses.replace(config, model={n: getattr(typed, n) for n in names})
-    return GraspFoMPolicy(config)
+    return _with_approach_filter(GraspFoMPolicy(config), sweep)
 
 
 def _oracle(overrides: Mapping[str, Any], env: Any = None):

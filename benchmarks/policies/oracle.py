@@ -5,7 +5,7 @@ never the image: for each object still in the scene it takes the GraspNet-style 
 ``assets.sdf.object_grasp_labels`` (force-closure μ ≤ ``max_mu``, no self-collision), moves them to the
 true pose, keeps grasps whose approach is within ``max_tilt`` of straight down (what the arm and the
 overhead camera reach), tests the ``candidates`` best of them for collisions of the *physical* hand
-along its whole approach (:func:`hand_sweep_hits`) against every object and the table, and ranks the
+along its whole approach (:func:`graspfom.grasp.sweep.hand_sweep_hits`) against every object and the table, and ranks the
 survivors by label score (1.1 − μ) plus ``tilt_weight`` · cos(tilt).
 """
 
@@ -16,9 +16,10 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup, GripperGeometry, invert_transform, transform_points
+from graspfom.grasp import GraspGroup, invert_transform, transform_points
 from sim import SimConfig
 from graspfom.grasp.annotate import labels_to_grasps
+from graspfom.grasp.sweep import hand_sweep_hits
 from graspfom.observation import camera_pose
 from graspfom.policy import PolicyOutput
 
@@ -40,36 +41,6 @@ class OracleConfig:
     tilt_weight: float = 0.3
     table_spacing: float = 0.005
     max_grasps: int = 50
-
-
-#: Half-size of the wrist block behind the palm [m] and its length along the approach (the sim's hand).
-WRIST_HALF, WRIST_LENGTH = 0.035, 0.05
-
-
-def hand_sweep_hits(points: np.ndarray, grasps: GraspGroup, open_margin: float, pregrasp: float,
-                    gripper: GripperGeometry = DEFAULT_GRIPPER, chunk: int = 64) -> np.ndarray:
-    """(N,) bool: the physical hand, moving from the pre-grasp pose to the grasp, would touch a point.
-
-    Grasp frame (x approach, y closing; fingertips at x = depth as the sim places them). Boxes swept
-    over x ∈ [−pregrasp, 0] of travel: the fingers (length ``finger_length``, open to width +
-    ``open_margin``), the palm behind them and the wrist block behind the palm.
-    """
-    P = np.asarray(points, dtype=np.float64)
-    n = len(grasps)
-    hits = np.zeros(n, dtype=bool)
-    L, f, h = gripper.finger_length, gripper.finger_thickness, gripper.finger_height
-    for s in range(0, n, chunk):
-        g = grasps[s : s + chunk]
-        local = np.einsum("npk,nkj->npj", P[None] - g.translations[:, None], g.rotations)
-        x, y, z = local[..., 0], np.abs(local[..., 1]), np.abs(local[..., 2])
-        d = g.depths[:, None]
-        half = (g.widths[:, None] + open_margin) / 2
-        thin = z < h / 2
-        fingers = thin & (x > d - L - pregrasp) & (x < d) & (y > half) & (y < half + f)
-        palm = thin & (x > d - L - f - pregrasp) & (x < d - L) & (y < half + f)
-        wrist = (x > d - L - f - WRIST_LENGTH - pregrasp) & (x < d - L - f) & (y < WRIST_HALF) & (z < WRIST_HALF)
-        hits[s : s + chunk] = np.any(fingers | palm | wrist, axis=1)
-    return hits
 
 
 def _table_points(centre: np.ndarray, spacing: float, half: float = 0.3) -> np.ndarray:

@@ -1,7 +1,7 @@
 """The grasp vocabulary shared by every layer (numpy only; never MuJoCo or torch)."""
 
 from graspfom.grasp.group import COLUMNS, DEFAULT_HEIGHT, R_GRASP_TCP, ROW_SIZE, GraspGroup, RotationCheck
-from graspfom.grasp.gripper import DEFAULT_GRIPPER, GripperGeometry
+from graspfom.grasp.gripper import DEFAULT_GRIPPER, WRIST_LENGTH, WRIST_RADIUS, GripperGeometry
 from graspfom.grasp.rotations import (
     ORTHONORMAL_TOL,
     look_rotation,
@@ -35,4 +35,6 @@ __all__ = [
     "rotation_about_axis",
     "rotation_angle_between",
     "transform_points",
+    "WRIST_LENGTH",
+    "WRIST_RADIUS",
 ]

@@ -1,0 +1,99 @@
+"""Approach filter: drop proposed grasps whose hand would sweep through the observed scene on its way in.
+
+A policy's ranked list says where to grasp; the attempt then moves the physical hand (fingers open to
+width + ``SimConfig.width_margin``, palm, wrist) in a straight line from ``SimConfig.pregrasp_distance``
+back. A grasp whose fingers close around an object can still be unexecutable because that line runs
+through a neighbour or the table, which the env reports as ``collision``. This wrapper tests the
+``candidates`` best grasps against the observed point cloud of the whole scene (every valid depth
+pixel, table included, voxel-downsampled) with :func:`graspfom.grasp.sweep.hand_sweep_hits` and keeps
+the order of the survivors. It sees only what the camera sees (surfaces hidden behind objects are not
+tested). When no candidate survives, the policy's own list is returned unchanged, so the attempt is
+still made with its best grasp (``timings["approach_filter_kept"]`` is then 0).
+
+``sweep_filter=off`` on the command line evaluates a policy's raw ranking.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import Mapping
+
+import numpy as np
+
+from graspfom.grasp.sweep import hand_sweep_hits
+from graspfom.observation import scene_points
+from graspfom.policy import Policy, PolicyOutput
+from sim import SimConfig
+
+
+@dataclass(frozen=True)
+class ApproachFilterConfig:
+    """Attributes:
+    candidates: best grasps of the policy's list that are tested (the rest are dropped when any survives).
+    min_points: observed points inside the swept hand that make a grasp collide (depth noise tolerance).
+    voxel: voxel size of the downsampled scene cloud [m].
+    stride: pixel stride of the back-projected depth image.
+    """
+
+    candidates: int = 64
+    min_points: int = 3
+    voxel: float = 0.004
+    stride: int = 2
+
+    def __post_init__(self) -> None:
+        for name in ("candidates", "min_points", "stride"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"ApproachFilterConfig.{name} must be an int >= 1, got {v!r}")
+        if not 0.0 < float(self.voxel) <= 0.05:
+            raise ValueError(f"ApproachFilterConfig.voxel must be in (0, 0.05] m, got {self.voxel!r}")
+
+
+def _voxel_points(points: np.ndarray, voxel: float) -> np.ndarray:
+    """One point per occupied voxel (the first in pixel order)."""
+    _, first = np.unique(np.floor(points / voxel).astype(np.int64), axis=0, return_index=True)
+    return points[np.sort(first)]
+
+
+class ApproachFiltered:
+    """Wraps a policy: same name, same meshes and reasons, grasps filtered by :mod:`this module's <benchmarks.policies.approach>` test."""
+
+    def __init__(self, inner: Policy, config: ApproachFilterConfig | None = None,
+                 sim_config: SimConfig | None = None) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self.config = config or ApproachFilterConfig()
+        sim_config = sim_config or SimConfig()  # the margins the attempt will use
+        self._open_margin, self._pregrasp = sim_config.width_margin, sim_config.pregrasp_distance
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self.inner.reset(rng)
+
+    def __call__(self, obs: Mapping[str, np.ndarray]) -> PolicyOutput:
+        out = self.inner(obs)
+        if len(out.grasps) == 0:
+            return out
+        t0 = time.perf_counter()
+        cfg = self.config
+        cloud = _voxel_points(scene_points(obs, stride=cfg.stride), cfg.voxel)
+        head = out.grasps[: cfg.candidates]
+        hits = hand_sweep_hits(cloud, head, self._open_margin, self._pregrasp, min_points=cfg.min_points)
+        kept = head[~hits]
+        timings = dict(out.timings, approach_filter=time.perf_counter() - t0,
+                       approach_filter_kept=float(len(kept)))
+        return replace(out, grasps=kept if len(kept) else out.grasps, timings=timings)
+
+
+def split_filter_override(overrides: Mapping[str, str | bool]) -> tuple[dict, bool]:
+    """(the other overrides, whether the approach filter is on) from a policy's ``sweep_filter=on|off``."""
+    rest = dict(overrides)
+    value = rest.pop("sweep_filter", True)
+    if isinstance(value, bool):
+        return rest, value
+    text = str(value).strip().lower()
+    if text in ("on", "true", "1", "yes"):
+        return rest, True
+    if text in ("off", "false", "0", "no"):
+        return rest, False
+    raise ValueError(f"sweep_filter must be on or off, got {value!r}")
