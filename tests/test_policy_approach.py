@@ -74,7 +74,7 @@ def test_filter_drops_a_grasp_through_the_table_and_keeps_order(scene):
     out = ApproachFiltered(Fixed(grasps))(obs)
     assert len(out.grasps) == 1
     np.testing.assert_allclose(out.grasps.array[0], grasps.array[1])
-    assert out.reasons == {1: "note"} and out.timings["inner"] == 0.1 and out.timings["approach_filter_kept"] == 1.0
+    assert out.reasons == {1: "note"} and out.timings["inner"] == 0.1 and out.timings["approach_filter"] > 0
 
 
 def test_filter_returns_the_policy_list_when_every_grasp_collides(scene):
@@ -82,7 +82,7 @@ def test_filter_returns_the_policy_list_when_every_grasp_collides(scene):
     grasps = _rows(obs, [(R_SIDE, np.array([c[0] + 0.2, c[1] + y, 0.005]), 0.06) for y in (0.1, 0.2)])
     out = ApproachFiltered(Fixed(grasps))(obs)
     np.testing.assert_array_equal(out.grasps.array, grasps.array)
-    assert out.timings["approach_filter_kept"] == 0.0
+    assert out.reasons[1] == "note" and "unfiltered list is kept" in out.reasons[0]
 
 
 def test_filter_uses_the_attempt_margins_of_the_sim():

@@ -8,7 +8,7 @@ through a neighbour or the table, which the env reports as ``collision``. This w
 pixel, table included, voxel-downsampled) with :func:`graspfom.grasp.sweep.hand_sweep_hits` and keeps
 the order of the survivors. It sees only what the camera sees (surfaces hidden behind objects are not
 tested). When no candidate survives, the policy's own list is returned unchanged, so the attempt is
-still made with its best grasp (``timings["approach_filter_kept"]`` is then 0).
+still made with its best grasp, and ``reasons[0]`` says so.
 
 ``sweep_filter=off`` on the command line evaluates a policy's raw ranking.
 """
@@ -80,9 +80,13 @@ class ApproachFiltered:
         head = out.grasps[: cfg.candidates]
         hits = hand_sweep_hits(cloud, head, self._open_margin, self._pregrasp, min_points=cfg.min_points)
         kept = head[~hits]
-        timings = dict(out.timings, approach_filter=time.perf_counter() - t0,
-                       approach_filter_kept=float(len(kept)))
-        return replace(out, grasps=kept if len(kept) else out.grasps, timings=timings)
+        timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
+        if len(kept):
+            return replace(out, grasps=kept, timings=timings)
+        reasons = dict(out.reasons)
+        reasons[0] = (f"approach filter: all {len(head)} tested grasps sweep through the observed scene; "
+                      "the unfiltered list is kept")
+        return replace(out, reasons=reasons, timings=timings)
 
 
 def split_filter_override(overrides: Mapping[str, str | bool]) -> tuple[dict, bool]:
