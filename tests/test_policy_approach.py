@@ -7,7 +7,7 @@ import pytest
 
 import graspfom  # noqa: F401
 from benchmarks.policies import make_policy
-from benchmarks.policies.approach import ApproachFiltered, split_filter_override
+from benchmarks.policies.approach import ApproachFiltered, ApproachFilterConfig, split_filter_override
 from graspfom.grasp import GraspGroup, invert_transform
 from graspfom.grasp.sweep import hand_sweep_hits
 from graspfom.policy import PolicyOutput
@@ -75,6 +75,16 @@ def test_filter_drops_a_grasp_through_the_table_and_keeps_order(scene):
     assert len(out.grasps) == 1
     np.testing.assert_allclose(out.grasps.array[0], grasps.array[1])
     assert out.reasons == {1: "note"} and out.timings["inner"] == 0.1 and out.timings["approach_filter"] > 0
+
+
+def test_filter_drops_approaches_far_from_vertical(scene):
+    obs, c, top = scene
+    side = (R_SIDE, np.array([c[0] - 0.3, c[1], 0.35]), 0.06)  # horizontal approach high above everything
+    free = (R_DOWN, np.array([c[0], c[1], top + 0.01]), 0.10)
+    grasps = _rows(obs, [side, free])
+    np.testing.assert_allclose(ApproachFiltered(Fixed(grasps))(obs).grasps.array, grasps.array[1:])
+    any_tilt = ApproachFiltered(Fixed(grasps), ApproachFilterConfig(max_tilt_deg=None))(obs)
+    np.testing.assert_allclose(any_tilt.grasps.array, grasps.array)  # both approaches are free
 
 
 def test_filter_returns_the_policy_list_when_every_grasp_collides(scene):

@@ -16,6 +16,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from benchmarks.policies.approach import MAX_APPROACH_TILT_DEG
 from graspfom.grasp import GraspGroup, invert_transform, transform_points
 from sim import SimConfig
 from graspfom.grasp.annotate import labels_to_grasps
@@ -36,7 +37,7 @@ class OracleConfig:
     """
 
     max_mu: float = 0.4
-    max_tilt: float = np.deg2rad(50.0)
+    max_tilt: float = float(np.deg2rad(MAX_APPROACH_TILT_DEG))
     candidates: int = 400
     tilt_weight: float = 0.3
     table_spacing: float = 0.005
