@@ -6,8 +6,9 @@ import dataclasses
 import typing
 from typing import Any, Iterable, Mapping
 
-_TRUE = {"1", "true", "on", "yes"}
-_FALSE = {"0", "false", "off", "no"}
+#: Spellings of a boolean override value (lower case).
+TRUE_WORDS = frozenset({"1", "true", "on", "yes"})
+FALSE_WORDS = frozenset({"0", "false", "off", "no"})
 
 
 def parse_overrides(items: Iterable[str]) -> dict[str, str]:
@@ -29,11 +30,11 @@ def _coerce(name: str, text: str, kind: Any) -> Any:
             return None
         return _coerce(name, text, args[0]) if args else text
     if kind is bool:
-        if text.lower() in _TRUE:
+        if text.lower() in TRUE_WORDS:
             return True
-        if text.lower() in _FALSE:
+        if text.lower() in FALSE_WORDS:
             return False
-        raise ValueError(f"override {name}={text!r}: expected one of {sorted(_TRUE | _FALSE)}")
+        raise ValueError(f"override {name}={text!r}: expected one of {sorted(TRUE_WORDS | FALSE_WORDS)}")
     if kind in (int, float, str):
         try:
             return kind(text)

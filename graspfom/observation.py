@@ -32,6 +32,13 @@ def depth_to_points(depth: npt.ArrayLike, K: npt.ArrayLike) -> np.ndarray:
     return np.stack([x, y, depth], axis=-1)
 
 
+def voxel_first(points: npt.ArrayLike, voxel: float) -> np.ndarray:
+    """Sorted indices of the first point (in input order) in each occupied ``voxel``-sized cell [m]."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    _, first = np.unique(np.floor(p / voxel).astype(np.int64), axis=0, return_index=True)
+    return np.sort(first)
+
+
 def estimate_normals(points: npt.ArrayLike, k: int = 16, viewpoint: npt.ArrayLike = (0.0, 0.0, 0.0)) -> np.ndarray:
     """(N, 3) unit normals by PCA over the k nearest neighbours, oriented towards ``viewpoint``."""
     p = np.asarray(points, dtype=np.float64)

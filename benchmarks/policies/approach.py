@@ -25,8 +25,9 @@ from typing import Mapping
 
 import numpy as np
 
+from benchmarks.overrides import FALSE_WORDS, TRUE_WORDS
 from graspfom.grasp.sweep import hand_sweep_hits
-from graspfom.observation import scene_points
+from graspfom.observation import scene_points, voxel_first
 from graspfom.policy import Policy, PolicyOutput
 from sim import SimConfig
 
@@ -63,14 +64,8 @@ class ApproachFilterConfig:
             raise ValueError(f"ApproachFilterConfig.voxel must be in (0, 0.05] m, got {self.voxel!r}")
 
 
-def _voxel_points(points: np.ndarray, voxel: float) -> np.ndarray:
-    """One point per occupied voxel (the first in pixel order)."""
-    _, first = np.unique(np.floor(points / voxel).astype(np.int64), axis=0, return_index=True)
-    return points[np.sort(first)]
-
-
 class ApproachFiltered:
-    """Wraps a policy: same name, same meshes and reasons, grasps filtered by :mod:`this module's <benchmarks.policies.approach>` test."""
+    """Wraps a policy: same name, meshes and reasons; its grasps filtered as this module describes."""
 
     def __init__(self, inner: Policy, config: ApproachFilterConfig | None = None,
                  sim_config: SimConfig | None = None) -> None:
@@ -94,15 +89,18 @@ class ApproachFiltered:
             down = -(grasps.approaches @ np.asarray(obs["T_world_cam"], dtype=np.float64)[:3, :3].T)[:, 2]
             grasps = grasps[down >= np.cos(np.deg2rad(cfg.max_tilt_deg))]
         head = grasps[: cfg.candidates]
-        cloud = _voxel_points(scene_points(obs, stride=cfg.stride), cfg.voxel)
-        hits = hand_sweep_hits(cloud, head, self._open_margin, self._pregrasp, min_points=cfg.min_points)
-        kept = head[~hits]
+        kept = head
+        if len(head):  # the scene cloud is only needed when some grasp passed the tilt limit
+            cloud = scene_points(obs, stride=cfg.stride)
+            cloud = cloud[voxel_first(cloud, cfg.voxel)]
+            kept = head[~hand_sweep_hits(cloud, head, self._open_margin, self._pregrasp, min_points=cfg.min_points)]
         timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
         if len(kept):
             return replace(out, grasps=kept, timings=timings)
+        why = (f"all {len(head)} tested grasps sweep through the observed scene" if len(head)
+               else f"none of the {len(out.grasps)} grasps approaches within {cfg.max_tilt_deg}° of vertical")
         reasons = dict(out.reasons)
-        reasons[0] = (f"approach filter: of {len(out.grasps)} grasps {len(head)} approach within the tilt limit "
-                      "and every one of them sweeps through the observed scene; the unfiltered list is kept")
+        reasons[0] = f"approach filter: {why}; the unfiltered list is kept"
         return replace(out, reasons=reasons, timings=timings)
 
 
@@ -113,8 +111,8 @@ def split_filter_override(overrides: Mapping[str, str | bool]) -> tuple[dict, bo
     if isinstance(value, bool):
         return rest, value
     text = str(value).strip().lower()
-    if text in ("on", "true", "1", "yes"):
+    if text in TRUE_WORDS:
         return rest, True
-    if text in ("off", "false", "0", "no"):
+    if text in FALSE_WORDS:
         return rest, False
     raise ValueError(f"sweep_filter must be on or off, got {value!r}")

@@ -18,6 +18,7 @@ import torch
 from graspfom.model.config import ModelConfig
 from graspfom.model.net import ObjectBatch
 from graspfom.model.prior import PriorOutput, normalization_from_points
+from graspfom.observation import voxel_first
 
 
 @dataclass(frozen=True)
@@ -57,8 +58,7 @@ def prepare_object(points: npt.ArrayLike, normals: npt.ArrayLike, config: ModelC
         return f"only {len(idx)} valid points (finite, z > 0, non-zero normal); need >= {config.min_points}"
     p, n = p[idx], n[idx] / norm[idx, None]
     n = np.where(np.sum(n * p, axis=1, keepdims=True) > 0, -n, n)
-    _, first = np.unique(np.floor(p / config.voxel_size).astype(np.int64), axis=0, return_index=True)
-    first = np.sort(first)
+    first = voxel_first(p, config.voxel_size)
     p, n, idx = p[first], n[first], idx[first]
     if len(p) < config.min_points:
         return f"only {len(p)} points after {config.voxel_size} m voxel downsampling; need >= {config.min_points}"

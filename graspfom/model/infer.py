@@ -35,6 +35,7 @@ from graspfom.model.diffusion import AnchoredDiffusion
 from graspfom.model.mesh import PredictedMesh, extract_mesh
 from graspfom.model.net import Encoded, GraspFoM
 from graspfom.model.prior import PriorOutput
+from graspfom.observation import voxel_first
 
 
 @dataclass(frozen=True)
@@ -113,8 +114,7 @@ def _scene_cloud(scene_points: np.ndarray | None, voxel_size: float) -> cKDTree:
     """KD-tree of the finite scene points, one per ``voxel_size`` voxel (empty when None)."""
     p = np.zeros((0, 3)) if scene_points is None else np.asarray(scene_points, dtype=np.float64).reshape(-1, 3)
     p = p[np.isfinite(p).all(axis=1)]
-    _, first = np.unique(np.floor(p / voxel_size).astype(np.int64), axis=0, return_index=True)
-    return cKDTree(p[np.sort(first)])
+    return cKDTree(p[voxel_first(p, voxel_size)])
 
 
 def _check_observation(obs: ObjectObservation) -> str:
