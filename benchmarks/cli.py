@@ -1,9 +1,15 @@
-"""``graspfom-bench``: sweep, ablate, compare and report.
+"""``graspfom-bench``: sweep, ablate, compare, report, and GraspNet-1B AP of a dump folder.
 
     graspfom-bench sweep --env GraspFoM-Clutter-v0 --policy topdown --episodes 20 --workers 2 --out runs/td
     graspfom-bench ablate --policy graspfom --grid K=4,8,12 updater=on,off --episodes 50 --out runs/abl
     graspfom-bench compare runs/A runs/B
     graspfom-bench report runs/A runs/B --out runs/report
+    graspfom-bench eval-graspnet --root /data/graspnet --dump dump/ --camera realsense --split test_seen
+
+``eval-graspnet`` (also installed as ``graspfom-eval-graspnet``) prints AP, AP_0.8 and AP_0.4 (×100, as
+papers report) per split of the evaluated scenes and over all of them; ``--json`` prints one JSON object
+``{"AP": …, "AP0.8": …, "AP0.4": …}`` (×100) for the scenes evaluated, on stdout. Its progress bar goes
+to stderr.
 """
 
 from __future__ import annotations
@@ -13,13 +19,16 @@ import itertools
 import json
 import sys
 from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
 
 from benchmarks.overrides import parse_overrides
 
+DEFAULT_ENV = "GraspFoM-Clutter-v0"
 
-def _env_kwargs(items: list[str]) -> dict:
+
+def _env_kwargs(items: list[str]) -> dict[str, Any]:
     """``--env-kwarg num_objects=3`` values parsed as JSON when possible (numbers, lists, null)."""
     out = {}
     for key, value in parse_overrides(items).items():
@@ -31,8 +40,8 @@ def _env_kwargs(items: list[str]) -> dict:
 
 
 def _add_run_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--env", default=None, help="registered env id (default GraspFoM-Clutter-v0)")
-    p.add_argument("--preset", default=None, help="protocol preset (benchmarks.presets): vgn-pile, vgn-packed")
+    p.add_argument("--env", default=None, help=f"registered env id (default {DEFAULT_ENV})")
+    p.add_argument("--preset", default=None, help="protocol preset (benchmarks.run.presets): vgn-pile, vgn-packed")
     p.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE", help="gymnasium.make kwarg")
     p.add_argument("--policy", default="graspfom", help="policy name (see benchmarks.policies.POLICIES)")
     p.add_argument("--episodes", type=int, default=10)
@@ -45,12 +54,12 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--report", action="store_true", help="also write report.md into the run folder")
 
 
-def _sweep(args, overrides: dict, out: Path) -> dict:
-    from benchmarks.sweep import SweepConfig, run_sweep
+def _sweep(args: argparse.Namespace, overrides: dict[str, str], out: Path) -> dict[str, Any]:
+    from benchmarks.run.sweep import SweepConfig, run_sweep
 
-    env_id, env_kwargs = args.env or "GraspFoM-Clutter-v0", {}
+    env_id, env_kwargs = args.env or DEFAULT_ENV, {}
     if args.preset:
-        from benchmarks.presets import preset
+        from benchmarks.run.presets import preset
 
         p = preset(args.preset)
         if args.env and args.env != p["env_id"]:
@@ -63,26 +72,26 @@ def _sweep(args, overrides: dict, out: Path) -> dict:
     summary = run_sweep(cfg, out, workers=args.workers, backend=args.backend, address=args.address,
                         attempt_timeout_s=args.attempt_timeout)
     if args.report:
-        from benchmarks.report import write_report
+        from benchmarks.analysis.report import write_report
 
         write_report([out], out)
     return summary
 
 
-def _print_summary(name: str, s: dict) -> None:
+def _print_summary(name: str, s: dict[str, Any]) -> None:
     g, d = s["grasp_success_rate"], s["declutter_rate"]
     print(f"{name}: {s['episodes']} episodes, {s['attempts']} attempts | "
           f"GSR {100 * g['estimate']:.1f}% [{100 * g['low']:.1f}, {100 * g['high']:.1f}] | "
           f"DR {100 * d['estimate']:.1f}% [{100 * d['low']:.1f}, {100 * d['high']:.1f}] | outcomes {s['outcomes']}")
 
 
-def cmd_sweep(args) -> int:
+def cmd_sweep(args: argparse.Namespace) -> int:
     summary = _sweep(args, parse_overrides(args.override), Path(args.out))
     _print_summary(Path(args.out).name, summary)
     return 0
 
 
-def cmd_ablate(args) -> int:
+def cmd_ablate(args: argparse.Namespace) -> int:
     grid = {k: v.split(",") for k, v in parse_overrides(args.grid).items()}
     base = parse_overrides(args.override)
     runs = []
@@ -92,25 +101,26 @@ def cmd_ablate(args) -> int:
         out = Path(args.out) / name
         _print_summary(name, _sweep(args, overrides, out))
         runs.append(out)
-    from benchmarks.report import write_report
+    from benchmarks.analysis.report import write_report
 
     print(f"report: {write_report(runs, args.out)}")
     return 0
 
 
-def cmd_compare(args) -> int:
-    from benchmarks.report import load_runs, summary_table
-    from benchmarks.summary import compare_runs, summarize
+def cmd_compare(args: argparse.Namespace) -> int:
+    from benchmarks.analysis.report import load_runs, summary_table
+    from benchmarks.analysis.summary import compare_runs, summarize
 
     runs = load_runs(args.runs)
-    print(summary_table([r[0] for r in runs], [summarize(r[1], r[2], np.random.default_rng(0)) for r in runs]))
+    print(summary_table([r.label for r in runs],
+                        [summarize(r.attempts, r.episodes, np.random.default_rng(0)) for r in runs]))
     ref = runs[0]
     for other in runs[1:]:
-        c = compare_runs(ref[1], ref[2], other[1], other[2], np.random.default_rng(0))
+        c = compare_runs(ref.attempts, ref.episodes, other.attempts, other.episodes, np.random.default_rng(0))
         fg, dd = c["first_grasp"], c["declutter_difference"]
         verdict = "a real difference" if fg["significant"] else "no significant difference"
-        print(f"\n{ref[0]} vs {other[0]} over {c['paired_episodes']} paired episodes:\n"
-              f"  first-grasp success: {ref[0]} only {fg['a_only']}, {other[0]} only {fg['b_only']}, "
+        print(f"\n{ref.label} vs {other.label} over {c['paired_episodes']} paired episodes:\n"
+              f"  first-grasp success: {ref.label} only {fg['a_only']}, {other.label} only {fg['b_only']}, "
               f"difference {100 * fg['difference']['estimate']:+.1f} pts "
               f"[{100 * fg['difference']['low']:+.1f}, {100 * fg['difference']['high']:+.1f}], "
               f"McNemar exact p = {fg['p_value_mcnemar']:.4f} → {verdict}\n"
@@ -119,16 +129,65 @@ def cmd_compare(args) -> int:
     return 0
 
 
-def cmd_report(args) -> int:
-    from benchmarks.report import write_report
+def cmd_report(args: argparse.Namespace) -> int:
+    from benchmarks.analysis.report import write_report
 
     videos = []
     if args.video:
-        from benchmarks.videos import record_run_videos
+        from benchmarks.analysis.videos import record_run_videos
 
         for run in args.runs:
             videos += record_run_videos(run, Path(args.out) / "videos", args.video)
     print(write_report(args.runs, args.out, videos=videos))
+    return 0
+
+
+def _parse_scenes(text: str) -> tuple[int, ...]:
+    try:
+        ids = tuple(int(v) for v in text.split(",") if v.strip())
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"--scenes must be comma-separated integers, got {text!r}") from e
+    if not ids or any(not 0 <= s < 190 for s in ids):
+        raise argparse.ArgumentTypeError(f"--scenes must list scene ids in 0..189, got {text!r}")
+    return ids
+
+
+def _add_eval_graspnet_args(p: argparse.ArgumentParser) -> None:
+    from assets.graspnet_dataset import CAMERAS, NUM_ANNOTATIONS, SPLITS
+
+    p.add_argument("--root", required=True, help="GraspNet-1B root (models/, scenes/)")
+    p.add_argument("--dump", required=True, help="folder with scene_%%04d/<camera>/%%04d.npy predictions")
+    p.add_argument("--camera", default="realsense", choices=CAMERAS)
+    p.add_argument("--split", default="test", choices=sorted(SPLITS), help="scenes to evaluate (default: test)")
+    p.add_argument("--scenes", type=_parse_scenes, default=None, help="comma list of scene ids (overrides --split)")
+    p.add_argument("--workers", type=int, default=1, help="parallel processes (one scene each)")
+    p.add_argument("--images", type=int, default=NUM_ANNOTATIONS, help="annIds 0..N-1 per scene (default 256)")
+    p.add_argument("--json", action="store_true", help="print one JSON object with AP, AP0.8, AP0.4 (x100)")
+
+
+def cmd_eval_graspnet(args: argparse.Namespace) -> int:
+    """GraspNet-1B AP of a dump folder (exit 2: bad arguments, 1: the evaluation failed)."""
+    from tqdm import tqdm
+
+    from assets.graspnet_dataset import NUM_ANNOTATIONS, split_scene_ids
+    from benchmarks.metrics.ap_graspnet import ap_of, evaluate_scenes, split_table
+
+    if args.workers < 1:
+        print(f"{args.prog}: --workers must be >= 1, got {args.workers}", file=sys.stderr)
+        return 2
+    if not 1 <= args.images <= NUM_ANNOTATIONS:
+        print(f"{args.prog}: --images must be in 1..{NUM_ANNOTATIONS}, got {args.images}", file=sys.stderr)
+        return 2
+    scene_ids = args.scenes if args.scenes is not None else split_scene_ids(args.split)
+    with tqdm(total=len(scene_ids), desc=f"AP {args.camera}", unit="scene", file=sys.stderr) as bar:
+        try:
+            results = evaluate_scenes(args.root, args.dump, scene_ids, args.camera, args.workers,
+                                      tuple(range(args.images)), on_scene_done=lambda _: bar.update(1))
+        except (FileNotFoundError, ValueError, RuntimeError) as e:
+            bar.close()
+            print(f"{args.prog}: {e}", file=sys.stderr)
+            return 1
+    print(json.dumps(ap_of(results, scene_ids).as_percent()) if args.json else split_table(results, scene_ids))
     return 0
 
 
@@ -155,16 +214,29 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--video", type=int, default=0, metavar="N", help="also record videos of the first N episodes")
     p.set_defaults(func=cmd_report)
+    p = sub.add_parser("eval-graspnet", help="GraspNet-1B AP of a dump folder (graspnetAPI's exact numbers)")
+    _add_eval_graspnet_args(p)
+    p.set_defaults(func=cmd_eval_graspnet, prog="graspfom-bench eval-graspnet")
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except (ValueError, FileNotFoundError) as e:
         print(f"graspfom-bench: error: {e}", file=sys.stderr)
         return 2
+
+
+def eval_graspnet_main(argv: Sequence[str] | None = None) -> int:
+    """The ``graspfom-eval-graspnet`` console script: ``graspfom-bench eval-graspnet`` under its own name."""
+    parser = argparse.ArgumentParser(prog="graspfom-eval-graspnet",
+                                     description="GraspNet-1B AP of a dump folder, with graspnetAPI's exact numbers")
+    _add_eval_graspnet_args(parser)
+    args = parser.parse_args(argv)
+    args.prog = parser.prog
+    return cmd_eval_graspnet(args)
 
 
 if __name__ == "__main__":

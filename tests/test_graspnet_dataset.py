@@ -17,7 +17,7 @@ from assets.graspnet_dataset import (
     split_of_scene,
     split_scene_ids,
 )
-from benchmarks import graspnet_eval
+from benchmarks.cli import eval_graspnet_main
 from benchmarks.metrics.golden import GOLDEN_AP, T_TABLE_CAM, write_golden_dump, write_golden_root
 
 H, W = 36, 64
@@ -129,7 +129,7 @@ def test_xml_pose_from_quaternion(tmp_path):
 
 
 def test_cli_json_subset(fixture_root, capsys):
-    rc = graspnet_eval.main(["--root", str(fixture_root / "root"), "--dump", str(fixture_root / "dump"),
+    rc = eval_graspnet_main(["--root", str(fixture_root / "root"), "--dump", str(fixture_root / "dump"),
                              "--scenes", "100,130", "--images", "4", "--json"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
@@ -138,7 +138,7 @@ def test_cli_json_subset(fixture_root, capsys):
 
 
 def test_cli_table_per_split_with_workers(fixture_root):
-    proc = subprocess.run([sys.executable, "-m", "benchmarks.graspnet_eval", "--root", str(fixture_root / "root"),
+    proc = subprocess.run([sys.executable, "-m", "benchmarks.cli", "eval-graspnet", "--root", str(fixture_root / "root"),
                            "--dump", str(fixture_root / "dump"), "--scenes", "100,130", "--images", "2",
                            "--workers", "2", "--camera", "realsense"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
@@ -151,7 +151,7 @@ def test_cli_table_per_split_with_workers(fixture_root):
 
 def test_cli_missing_dump_file_fails_cleanly(fixture_root, tmp_path, capsys):
     write_golden_dump(tmp_path / "dump", n_images=3)
-    rc = graspnet_eval.main(["--root", str(fixture_root / "root"), "--dump", str(tmp_path / "dump"),
+    rc = eval_graspnet_main(["--root", str(fixture_root / "root"), "--dump", str(tmp_path / "dump"),
                              "--scenes", "100", "--images", "4"])
     assert rc == 1
     assert "0003.npy" in capsys.readouterr().err

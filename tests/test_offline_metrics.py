@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import graspfom  # noqa: F401
-from benchmarks.episode import EpisodeKey, run_episode
-from benchmarks.offline import make_metrics_fn
+from benchmarks.run.episode import EpisodeKey, run_episode
+from benchmarks.run.offline import make_metrics_fn
 from benchmarks.policies import make_policy
 from graspfom.meshes import PredictedMesh
 from graspfom.policy import PolicyOutput

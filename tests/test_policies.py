@@ -6,7 +6,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 import graspfom  # noqa: F401
-from benchmarks.episode import EpisodeKey, run_episode
+from benchmarks.run.episode import EpisodeKey, run_episode
 from benchmarks.policies import POLICIES, make_policy
 from graspfom.grasp import orthonormality_error
 from graspfom.observation import object_clouds

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import graspfom  # noqa: F401
-from benchmarks.episode import EpisodeKey, run_episode
+from benchmarks.run.episode import EpisodeKey, run_episode
 from benchmarks.policies import make_policy
 from graspfom.grasp import orthonormality_error
 

@@ -5,7 +5,7 @@ import json
 import pandas as pd
 import pytest
 
-from benchmarks.records import RunStore, config_hash
+from benchmarks.run.records import RunStore, config_hash
 
 
 def _attempt(seed, ep, k, outcome="success"):

@@ -5,9 +5,9 @@ import pytest
 from PIL import Image
 
 from benchmarks.cli import main as cli_main
-from benchmarks.records import RunStore
-from benchmarks.report import write_report
-from benchmarks.summary import compare_runs, summarize
+from benchmarks.run.records import RunStore
+from benchmarks.analysis.report import write_report
+from benchmarks.analysis.summary import compare_runs, summarize
 
 
 def _runs(outcomes_by_episode: list[list[str]], policy: str, objects: int = 3):
@@ -74,7 +74,7 @@ def test_report_and_compare_cli(tmp_path, capsys):
 
 
 def test_runs_with_the_same_folder_name_get_distinct_labels(tmp_path):
-    from benchmarks.report import run_labels
+    from benchmarks.analysis.report import run_labels
 
     a, b, c = tmp_path / "sleep_on" / "topdown", tmp_path / "sleep_off" / "topdown", tmp_path / "x" / "oracle"
     assert run_labels([a, b, c]) == ["sleep_on/topdown", "sleep_off/topdown", "x/oracle"]
@@ -82,7 +82,7 @@ def test_runs_with_the_same_folder_name_get_distinct_labels(tmp_path):
 
 
 def test_memory_trend_separates_cache_warm_up_from_a_leak():
-    from benchmarks.summary import memory_trend
+    from benchmarks.analysis.summary import memory_trend
 
     warm = [600 + min(k, 20) * 10 for k in range(60)]  # fills caches for 20 episodes, then flat at 800
     leak = [600 + 2.0 * k for k in range(60)]  # 2 MiB per episode throughout

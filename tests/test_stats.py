@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from benchmarks.stats import bootstrap_mean_interval, mcnemar_exact, paired_bootstrap_difference, wilson_interval
+from benchmarks.analysis.stats import bootstrap_mean_interval, mcnemar_exact, paired_bootstrap_difference, wilson_interval
 
 
 def test_wilson_known_values():

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks.records import read_jsonl
-from benchmarks.sweep import SweepConfig, run_sweep
+from benchmarks.run.records import read_jsonl
+from benchmarks.run.sweep import SweepConfig, run_sweep
 
 ENV_KWARGS = {"num_objects": 2, "width": 320, "height": 180, "render_width": 160, "render_height": 120}
 

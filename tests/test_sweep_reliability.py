@@ -6,8 +6,8 @@ import textwrap
 
 import pytest
 
-from benchmarks.records import read_jsonl
-from benchmarks.sweep import SweepConfig, run_sweep
+from benchmarks.run.records import read_jsonl
+from benchmarks.run.sweep import SweepConfig, run_sweep
 
 ENV_KWARGS = {"num_objects": 1, "width": 160, "height": 120, "render_width": 80, "render_height": 60,
               "max_attempts": 1}

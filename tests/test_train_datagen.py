@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from benchmarks.datagen import DatagenConfig, generate, table_blocked
+from benchmarks.datagen.config import DatagenConfig
+from benchmarks.datagen.sim_views import generate
+from benchmarks.datagen.targets import table_blocked
 from graspfom.errors import ConfigError
 from graspfom.grasp import DEFAULT_GRIPPER, invert_transform, transform_points
 from graspfom.model import MODEL_PRESETS, decode_pose_targets

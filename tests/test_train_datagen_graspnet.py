@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from benchmarks.datagen import DatagenConfig
-from benchmarks.datagen_graspnet import GraspNetDatagenConfig, generate_graspnet, parse_scenes
+from benchmarks.datagen.config import DatagenConfig
+from benchmarks.datagen.graspnet import GraspNetDatagenConfig, generate_graspnet, parse_scenes
 from benchmarks.metrics.golden import SPHERES, sphere_mesh, sphere_sdf, write_golden_root
 from graspfom.grasp.annotate import AnnotatorConfig, annotate_object, scene_collision_labels
 from graspfom.model import MODEL_PRESETS

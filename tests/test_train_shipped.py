@@ -32,7 +32,7 @@ def held_out():
 
     import graspfom  # noqa: F401  (registers the env ids)
     from benchmarks.metrics.ap import EvalObject
-    from benchmarks.train_eval import evaluate_view
+    from benchmarks.datagen.train_eval import evaluate_view
 
     env = gymnasium.make("GraspFoM-Clutter-v0", object_set="ycb:seen", num_objects=5, width=320, height=240,
                          robot="floating")

@@ -14,7 +14,7 @@ from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
-from assets.graspnet_dataset import NUM_ANNOTATIONS, GraspNetRoot, GraspNetScene
+from assets.graspnet_dataset import NUM_ANNOTATIONS, GraspNetRoot, GraspNetScene, split_of_scene
 from benchmarks.metrics.ap import APResult, EvalObject, evaluate_images
 
 
@@ -107,3 +107,16 @@ def ap_of(results: dict[int, np.ndarray], scene_ids: Iterable[int] | None = None
     if not ids:
         raise ValueError("no evaluated scene to average")
     return APResult.from_precisions(np.concatenate([results[s] for s in ids]))
+
+
+def split_table(results: dict[int, np.ndarray], scene_ids: Sequence[int]) -> str:
+    """Text table of AP, AP_0.8, AP_0.4 (×100) per GraspNet-1B split of ``scene_ids``, plus "all" when the
+    scenes span several splits."""
+    rows = []
+    groups: dict[str, list[int]] = {}
+    for s in scene_ids:
+        groups.setdefault(split_of_scene(s), []).append(s)
+    for name, ids in list(groups.items()) + ([("all", list(scene_ids))] if len(groups) > 1 else []):
+        pct = ap_of(results, ids).as_percent()
+        rows.append(f"{name:<13} {len(ids):>6} {pct['AP']:>8.2f} {pct['AP0.8']:>8.2f} {pct['AP0.4']:>8.2f}")
+    return "\n".join([f"{'split':<13} {'scenes':>6} {'AP':>8} {'AP0.8':>8} {'AP0.4':>8}"] + rows)

@@ -8,9 +8,9 @@ from pathlib import Path
 import gymnasium
 
 import graspfom  # noqa: F401  (registers the env ids)
-from benchmarks.episode import EpisodeKey, run_episode
+from benchmarks.run.episode import EpisodeKey, run_episode
 from benchmarks.policies import make_policy
-from benchmarks.records import read_jsonl
+from benchmarks.run.records import read_jsonl
 from envs.wrappers import RecordAttemptVideo
 
 

@@ -1,7 +1,7 @@
 """Validation of a GraspFoM checkpoint on held-out rendered sim views: offline AP vs the random baseline,
 and reconstruction metrics of the predicted meshes.
 
-    python -m benchmarks.train_eval --checkpoint assets/data/checkpoints/graspfom-S.pt --views 8 --seed 1000
+    python -m benchmarks.datagen.train_eval --checkpoint assets/data/checkpoints/graspfom-S.pt --views 8 --seed 1000
 
 View k is episode k of ``--seed`` in ``GraspFoM-Clutter-v0`` (default camera). Per view, the GraspFoM
 policy (:class:`graspfom.policy.GraspFoMPolicy`, 50 grasps) and the random policy (the same number of
@@ -117,7 +117,7 @@ def evaluate_checkpoint(checkpoint: str | None, object_set: str = "ycb:seen", vi
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.train_eval", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.datagen.train_eval", description=__doc__.split("\n")[0])
     parser.add_argument("--checkpoint", default=None, help="checkpoint path (default: the shipped one)")
     parser.add_argument("--object-set", default="ycb:seen")
     parser.add_argument("--views", type=int, default=8)

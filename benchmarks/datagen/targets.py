@@ -1,19 +1,20 @@
-"""Per-object training targets for :mod:`benchmarks.datagen`: annotator labels in the camera frame,
+"""Per-object training targets for :mod:`benchmarks.datagen.sim_views`: annotator labels in the camera frame,
 scene-collision filtering (other objects: box test; table: exact plane test), occupancy samples.
 
-See :mod:`benchmarks.datagen` for how each array is defined; frames are the camera's (OpenCV, metres).
+See :mod:`benchmarks.datagen.sim_views` for how each array is defined; frames are the camera's (OpenCV, metres).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Callable, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from assets.sdf import object_grasp_labels, object_sdf, surface_samples
 from assets.types import ObjectAsset
+from benchmarks.datagen.config import DatagenConfig
 from graspfom.grasp import DEFAULT_GRIPPER, GripperGeometry, invert_transform, transform_points
 from graspfom.grasp.analytic import voxel_downsample
 from graspfom.grasp.annotate import AnnotatorConfig, fibonacci_views, scene_collision_labels, viewpoint_rotations
@@ -22,9 +23,6 @@ from graspfom.model import ModelConfig, encode_pose_targets, normalization_from_
 from graspfom.model.targets import TargetConfig, targets_from_candidates
 from graspfom.observation import ObjectCloud
 from graspfom.train.dataset import ObjectSample
-
-if TYPE_CHECKING:
-    from benchmarks.datagen import DatagenConfig
 
 SCENE_VOXEL = 0.005  # [m] voxel of the other objects' surface samples used for scene collisions
 HAND_REACH = 0.075  # [m] ball around a grasp origin that holds the whole hand (depth <= 0.04, opening <= 0.10)
@@ -95,7 +93,7 @@ def _candidate_rotations(labels: Mapping[str, np.ndarray], R_cam_obj: np.ndarray
     return np.repeat(R_cam_obj @ R, n_depths, axis=0), np.tile(depths, n_views * n_angles)
 
 
-def _occupancy(src: ObjectSource, T_cam_obj: np.ndarray, cloud: ObjectCloud, cfg: "DatagenConfig",
+def _occupancy(src: ObjectSource, T_cam_obj: np.ndarray, cloud: ObjectCloud, cfg: DatagenConfig,
                model_cfg: ModelConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     scale, shift = normalization_from_points(cloud.points, model_cfg)
     n_uniform = cfg.num_occupancy // 2
@@ -152,8 +150,8 @@ def sim_blocked(sub: Mapping[str, np.ndarray], lp_cam: np.ndarray, T_cam_obj: np
 
 
 def object_sample(cloud: ObjectCloud, src: ObjectSource, T_cam_obj: np.ndarray, blocked_fn: Blocker, view: int,
-                  cfg: "DatagenConfig", model_cfg: ModelConfig, rng: np.random.Generator) -> ObjectSample:
-    """The training sample of one observed object (see :mod:`benchmarks.datagen`).
+                  cfg: DatagenConfig, model_cfg: ModelConfig, rng: np.random.Generator) -> ObjectSample:
+    """The training sample of one observed object (see :mod:`benchmarks.datagen.sim_views`).
 
     Args:
         cloud: the observed object (camera frame). src: its labels, SDF, surface and centre of mass.

@@ -59,7 +59,7 @@ def build_worker(spec: WorkerSpec):
     policy = make_policy(spec.policy, spec.policy_overrides, env=env)
     metrics_fn = None
     if spec.metrics:
-        from benchmarks.offline import make_metrics_fn
+        from benchmarks.run.offline import make_metrics_fn
 
         metrics_fn = make_metrics_fn(env)
     return env, policy, metrics_fn
@@ -67,7 +67,7 @@ def build_worker(spec: WorkerSpec):
 
 def _worker_main(spec: WorkerSpec, tasks: "mp.Queue", results: "mp.Queue", worker_id: int) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", str(spec.torch_threads))
-    from benchmarks.episode import EpisodeKey, run_episode
+    from benchmarks.run.episode import EpisodeKey, run_episode
 
     try:
         env, policy, metrics_fn = build_worker(spec)

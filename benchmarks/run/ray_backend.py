@@ -1,7 +1,7 @@
 """Ray backend: the same episodes on a Ray cluster (``pip install "graspfom-bench[ray]"``).
 
 One actor per worker holds one env and one policy, exactly like a local worker process, and runs
-:func:`benchmarks.episode.run_episode`; rows are identical to the local backend for the same seeds.
+:func:`benchmarks.run.episode.run_episode`; rows are identical to the local backend for the same seeds.
 An actor that dies or exceeds ``episode_timeout_s`` is killed and replaced, and its episode is
 reported as failed.
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 import time
 from typing import Iterator
 
-from benchmarks.workers import EpisodeOutcome, WorkerSpec
+from benchmarks.run.local_backend import EpisodeOutcome, WorkerSpec
 
 
 def _ray():
@@ -24,13 +24,13 @@ def _ray():
 
 class _EpisodeRunner:
     def __init__(self, spec: WorkerSpec) -> None:
-        from benchmarks.workers import build_worker
+        from benchmarks.run.local_backend import build_worker
 
         self.spec = spec
         self.env, self.policy, self.metrics_fn = build_worker(spec)
 
     def run(self, seed: int, episode: int) -> tuple[list[dict], dict]:
-        from benchmarks.episode import EpisodeKey, run_episode
+        from benchmarks.run.episode import EpisodeKey, run_episode
 
         key = EpisodeKey(self.spec.env_id, self.spec.policy, self.spec.config_hash, seed, episode)
         res = run_episode(self.env, self.policy, key, self.metrics_fn)

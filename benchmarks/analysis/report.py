@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -12,8 +14,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from benchmarks.records import read_jsonl  # noqa: E402
-from benchmarks.summary import memory_trend, summarize  # noqa: E402
+from benchmarks.run.records import read_jsonl  # noqa: E402
+from benchmarks.analysis.summary import memory_trend, summarize  # noqa: E402
 
 OUTCOME_ORDER = ("success", "multiple", "empty", "slipped", "collision", "unreachable", "invalid")
 
@@ -31,19 +33,30 @@ def run_labels(paths: Sequence[str | Path]) -> list[str]:
     return ["/".join(p) for p in parts]
 
 
-def load_runs(paths: Sequence[str | Path]) -> list[tuple[str, list[dict], list[dict], dict]]:
+@dataclass(frozen=True)
+class LoadedRun:
+    """The rows of one run folder. Attributes: label (see :func:`run_labels`), attempts, episodes, config
+    (the sweep's config as stored in ``config.json``)."""
+
+    label: str
+    attempts: list[dict]
+    episodes: list[dict]
+    config: dict
+
+
+def load_runs(paths: Sequence[str | Path]) -> list[LoadedRun]:
     """:func:`load_run` of each folder, labelled by :func:`run_labels`."""
-    return [(label, *load_run(p)[1:]) for label, p in zip(run_labels(paths), paths)]
+    return [dataclasses.replace(load_run(p), label=label) for label, p in zip(run_labels(paths), paths)]
 
 
-def load_run(path: str | Path) -> tuple[str, list[dict], list[dict], dict]:
-    """(label, attempts, episodes, config) of a run folder; raises naming a folder that is not a run."""
+def load_run(path: str | Path) -> LoadedRun:
+    """The rows of a run folder, labelled by its name; raises naming a folder that is not a run."""
     path = Path(path)
     cfg_path = path / "config.json"
     if not cfg_path.exists():
         raise FileNotFoundError(f"{path} is not a run folder (no config.json); run `graspfom-bench sweep` first")
     cfg = json.loads(cfg_path.read_text())["config"]
-    return path.name, read_jsonl(path / "attempts.jsonl"), read_jsonl(path / "episodes.jsonl"), cfg
+    return LoadedRun(path.name, read_jsonl(path / "attempts.jsonl"), read_jsonl(path / "episodes.jsonl"), cfg)
 
 
 def _fmt_iv(iv: dict | None, scale: float = 100.0, digits: int = 1) -> str:
@@ -124,11 +137,11 @@ def write_report(run_dirs: Sequence[str | Path], out: str | Path, videos: Sequen
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     loaded = load_runs(run_dirs)
-    labels = [lbl for lbl, *_ in loaded]
-    summaries = [summarize(a, e, np.random.default_rng(0)) for _, a, e, _ in loaded]
+    labels = [run.label for run in loaded]
+    summaries = [summarize(run.attempts, run.episodes, np.random.default_rng(0)) for run in loaded]
     _plot_success(labels, summaries, out / "success.png")
     _plot_outcomes(labels, summaries, out / "outcomes.png")
-    has_ap = _plot_ap_vs_success(labels, [a for _, a, _, _ in loaded], out / "ap_vs_success.png")
+    has_ap = _plot_ap_vs_success(labels, [run.attempts for run in loaded], out / "ap_vs_success.png")
     lines = ["# GraspFoM-Bench report", "", summary_table(labels, summaries), "",
              "GSR = successful attempts / attempts; DR = objects cleared / objects (pooled, VGN/GIGA);",
              "intervals are Wilson 95 % (rates) and bootstrap 95 % (means).", "",
@@ -144,7 +157,7 @@ def write_report(run_dirs: Sequence[str | Path], out: str | Path, videos: Sequen
         lines += ["| run | " + " | ".join(stages) + " |", "|---" * (len(stages) + 1) + "|"]
         for label, s in zip(labels, summaries):
             lines.append(f"| {label} | " + " | ".join(f"{s['time_s'].get(k, float('nan')):.3f}" for k in stages) + " |")
-    mem = [(label, m) for label, (_, _, e, _) in zip(labels, loaded) for m in memory_trend(e)]
+    mem = [(run.label, m) for run in loaded for m in memory_trend(run.episodes)]
     if mem:
         lines += ["", "## Worker memory (resident, MiB)", "",
                   "Growth is fitted over each worker's second half of episodes (the first half fills the "

@@ -1,6 +1,6 @@
 """Episodes per minute of GraspFoM-Clutter-v0 with a simple policy: 1 env vs 2 async envs.
 
-    python -m benchmarks.env_speed [--episodes 4] [--num-objects 5] [--robot panda] [--width 640 --height 360]
+    python -m benchmarks.speed.env_speed [--episodes 4] [--num-objects 5] [--robot panda] [--width 640 --height 360]
 
 The policy is :func:`envs.oracle.mask_grasp` (top-down grasp of the highest visible object from depth
 and mask; it needs nothing but the observation, so it runs in vector envs). Prints the episode rate

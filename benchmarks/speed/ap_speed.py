@@ -8,7 +8,7 @@ separate venv (``graspnet-eval-spec.md`` §4) and pass that venv's python::
         matplotlib scikit-image autolab_core cvxopt dill h5py scikit-learn grasp_nms pywavefront
     /tmp/gapi/bin/pip install --no-deps graspnetAPI==1.2.11
     # open3d needs libusb-1.0.so.0 (apt install libusb-1.0-0, or dpkg -x it and set LD_LIBRARY_PATH)
-    python -m benchmarks.ap_speed --official-python /tmp/gapi/bin/python --images 8
+    python -m benchmarks.speed.ap_speed --official-python /tmp/gapi/bin/python --images 8
 
 Two scenes: ``golden`` (§3.9, 5 predictions per image) and ``random`` (five spheres, seeded random
 grasps around them: mostly real force-closure work). Prints per-scene times, the speed ratio and the

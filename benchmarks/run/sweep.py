@@ -17,9 +17,9 @@ from typing import Any, Iterator, Mapping
 
 import numpy as np
 
-from benchmarks.records import RunStore
-from benchmarks.summary import summarize
-from benchmarks.workers import EpisodeOutcome, LocalPool, WorkerSpec
+from benchmarks.run.records import RunStore
+from benchmarks.analysis.summary import summarize
+from benchmarks.run.local_backend import EpisodeOutcome, LocalPool, WorkerSpec
 
 BACKENDS = ("local", "ray")
 
@@ -69,7 +69,7 @@ def _outcomes(cfg: SweepConfig, spec: WorkerSpec, todo: list[tuple[int, int]], w
     if backend == "local":
         yield from LocalPool(spec, workers=workers, attempt_timeout_s=attempt_timeout_s).run(todo)
     elif backend == "ray":
-        from benchmarks.ray_backend import run_on_ray
+        from benchmarks.run.ray_backend import run_on_ray
 
         yield from run_on_ray(spec, todo, workers=workers, address=address)
     else:

@@ -1,6 +1,6 @@
 """Speed and fidelity figures of the simulation core (prints a table; not a test).
 
-    python -m benchmarks.sim_speed [--attempts 10] [--robot panda]
+    python -m benchmarks.speed.sim_speed [--attempts 10] [--robot panda]
 
 Measures: raw ``mj_step`` rate of a 5-object scene with the arm, render time per RGB / depth / mask
 frame at 640×360 and 1280×720, scene build and first-render cost, wall time of one grasp attempt by

@@ -1,6 +1,6 @@
 """Attempts per minute of full sweeps (arm, IK, RGB + depth + mask, strict outcome, offline metrics).
 
-    python -m benchmarks.sweep_speed --policies topdown antipodal oracle --episodes 6
+    python -m benchmarks.speed.sweep_speed --policies topdown antipodal oracle --episodes 6
 
 For each policy: the same episodes with 1 and with 2 worker processes, wall time including worker
 start-up, and the ratio measured in the same run. Warm caches first (SDFs, labels) so the first
@@ -14,7 +14,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from benchmarks.sweep import SweepConfig, run_sweep
+from benchmarks.run.sweep import SweepConfig, run_sweep
 
 
 def measure(policy: str, episodes: int, workers: int, metrics: bool, seed: int, env_kwargs: dict) -> tuple[float, int]:

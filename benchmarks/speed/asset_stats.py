@@ -1,6 +1,6 @@
 """Asset pipeline figures for an object set (default ``ycb``).
 
-    python -m benchmarks.asset_stats [--set ycb] [--rebuild NAME ...] [--samples 3000]
+    python -m benchmarks.speed.asset_stats [--set ycb] [--rebuild NAME ...] [--samples 3000]
 
 Per object: CoACD wall time (as recorded when its hulls were built; ``--rebuild`` re-runs CoACD on the
 named objects into a temporary cache and reports the fresh time), hull count, max vertices per hull,

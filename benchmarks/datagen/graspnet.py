@@ -1,15 +1,15 @@
-"""GraspNet-1B images → the same training shards as :mod:`benchmarks.datagen` (real RGB-D + official labels).
+"""GraspNet-1B images → the same training shards as :mod:`benchmarks.datagen.sim_views` (real RGB-D + official labels).
 
-    python -m benchmarks.datagen_graspnet --root /data/graspnet --out data/graspnet-train --scenes 0-99 \\
+    python -m benchmarks.datagen.graspnet --root /data/graspnet --out data/graspnet-train --scenes 0-99 \\
         --camera realsense --ann-stride 16
 
 View ``scene · 256 + ann``. Per object visible in the image's ``label`` mask: the camera-frame points,
 normals and colours of its pixels (:func:`graspfom.observation.object_clouds` on the depth PNG), the
-per-point targets of :mod:`benchmarks.datagen_targets` from the object's ``grasp_label`` file with the
+per-point targets of :mod:`benchmarks.datagen.targets` from the object's ``grasp_label`` file with the
 scene's official ``collision_label`` as the scene-collision test, and occupancy samples from its
 ``textured.sdf`` around the ``nontextured.ply`` vertices; centre of mass = mean model vertex.
 SAM 3D latents are not part of these shards (the built-in prior trains on them; an external-prior
-model reads latents from :class:`graspfom.model.LatentCache`). Cached like :mod:`benchmarks.datagen`.
+model reads latents from :class:`graspfom.model.LatentCache`). Cached like :mod:`benchmarks.datagen.sim_views`.
 """
 
 from __future__ import annotations
@@ -22,8 +22,9 @@ import numpy as np
 
 from assets.cache import cache_key
 from assets.graspnet_dataset import CAMERAS, NUM_ANNOTATIONS, GraspNetRoot, GraspNetScene, split_scene_ids
-from benchmarks.datagen import DatagenConfig, build_dataset
-from benchmarks.datagen_targets import ObjectSource, object_sample
+from benchmarks.datagen.config import DatagenConfig
+from benchmarks.datagen.shards import build_dataset
+from benchmarks.datagen.targets import ObjectSource, object_sample
 from graspfom.errors import ConfigError
 from graspfom.model import MODEL_PRESETS
 from graspfom.observation import object_clouds
@@ -134,7 +135,7 @@ def parse_scenes(text: str) -> tuple[int, ...]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.datagen_graspnet", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.datagen.graspnet", description=__doc__.split("\n")[0])
     parser.add_argument("--root", required=True, help="GraspNet-1B download (models/, scenes/, grasp_label/, ...)")
     parser.add_argument("--out", required=True)
     parser.add_argument("--scenes", default="train", help='"0-99", "0,5,7" or a split name (default: train)')

@@ -14,7 +14,7 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from benchmarks.stats import bootstrap_mean_interval, paired_bootstrap_difference, wilson_interval
+from benchmarks.analysis.stats import bootstrap_mean_interval, paired_bootstrap_difference, wilson_interval
 
 METRIC_COLUMNS = ("ap", "ap08", "ap04", "cd_mm", "f1", "nc")
 

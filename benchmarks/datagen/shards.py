@@ -1,0 +1,61 @@
+"""Writing a sharded training set (the format of :mod:`graspfom.train.dataset`), resumable shard by shard.
+
+Shared by the producers of :mod:`benchmarks.datagen.sim_views` (rendered sim views) and
+:mod:`benchmarks.datagen.graspnet` (GraspNet-1B images).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Callable
+
+from graspfom.errors import ConfigError
+from graspfom.train.dataset import ObjectSample, read_manifest, write_manifest, write_shard
+
+
+def build_dataset(root: Path, params: dict[str, Any], params_hash: str, bounds: list[tuple[int, int]],
+                  produce: Callable[[int], list[ObjectSample]], progress: bool = True) -> Path:
+    """Writes one shard per ``(first, stop)`` view range with ``produce(view)``'s samples, resuming at the
+    first missing shard; the manifest is rewritten after each shard (crash-safe). Ranges without any
+    sample are listed under ``empty_views``."""
+    shards: list[dict[str, Any]] = []
+    empty: list[list[int]] = []
+    if (root / "manifest.json").exists():
+        manifest = read_manifest(root)
+        if manifest.get("params_hash") != params_hash:
+            raise ConfigError(f"{root} holds a data set with other parameters ({manifest.get('params')}); "
+                              f"choose another --out or delete it")
+        shards = [s for s in manifest["shards"] if (root / s["file"]).exists()]
+        empty = [list(v) for v in manifest.get("empty_views", [])]
+    done = {tuple(s["views"]) for s in shards} | {tuple(v) for v in empty}
+    todo = [b for b in bounds if b not in done]
+    bar = None
+    if progress and todo:
+        from tqdm import tqdm
+
+        bar = tqdm(total=sum(b - a for a, b in todo), desc=f"datagen {root.name}", unit="view")
+
+    def write() -> None:
+        write_manifest(root, {"params": params, "params_hash": params_hash, "views": bounds[-1][1] if bounds else 0,
+                              "complete": len(shards) + len(empty) == len(bounds), "shards": shards,
+                              "empty_views": sorted(empty)})
+
+    for first, stop in todo:
+        samples = []
+        for view in range(first, stop):
+            samples.extend(produce(view))
+            if bar is not None:
+                bar.update(1)
+        if samples:
+            name = f"shard-{first:06d}.npz"
+            shards.append({"file": name, "sha256": write_shard(root / name, samples), "views": [first, stop],
+                           "samples": len(samples)})
+            shards.sort(key=lambda s: s["views"][0])
+        else:
+            empty.append([first, stop])
+        write()
+    if bar is not None:
+        bar.close()
+    if not todo:
+        write()
+    return root
