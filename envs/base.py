@@ -41,9 +41,13 @@ from envs.episode import EpisodeTracker, Timings
 from envs.objects import ObjectPool, choose_objects, resolve_object_set
 from graspfom.grasp import ROW_SIZE
 from graspfom.seeding import EpisodeStreams
-from sim import Outcome, SimConfig, Simulator
+from sim import AttemptResult, Outcome, SimConfig, Simulator
+from sim.camera import has_rendered
 
 RESET_OPTIONS = ("episode",)
+#: What ``reset`` / ``step`` return besides the reward and flags: the observation dict and the info dict.
+Obs = dict[str, Any]
+Info = dict[str, Any]
 
 #: Set in a child process forked from a parent that had already rendered (see ``_note_fork``).
 _FORKED_AFTER_RENDERING = False
@@ -55,9 +59,7 @@ def _note_fork() -> None:
     A renderer built from the inherited context hangs, so ``reset`` raises an actionable error instead.
     """
     global _FORKED_AFTER_RENDERING
-    from sim import camera
-
-    _FORKED_AFTER_RENDERING = getattr(camera._GL_LOCAL, "ctx", None) is not None
+    _FORKED_AFTER_RENDERING = has_rendered()
 
 
 os.register_at_fork(after_in_child=_note_fork)
@@ -123,7 +125,7 @@ class GraspEnv(gym.Env):
         return {"settle_speed": float(sim.settle(max_time=self.config.settle_time))}
 
     # ------------------------------------------------------------------ Gymnasium API
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Obs, Info]:
         super().reset(seed=seed)
         options = dict(options or {})
         unknown = sorted(set(options) - set(RESET_OPTIONS))
@@ -170,7 +172,7 @@ class GraspEnv(gym.Env):
         info.update(self._tracker.info(self._sim))
         return obs, info
 
-    def step(self, action: np.ndarray):
+    def step(self, action: np.ndarray) -> tuple[Obs, float, bool, bool, Info]:
         if self._sim is None or self._tracker is None:
             raise ResetNeeded("call reset() before step()")
         if self._tracker.done:
@@ -195,7 +197,7 @@ class GraspEnv(gym.Env):
             size = (self.config.render_width, self.config.render_height)
             self._frames.extend(
                 f.copy() if f.shape[1::-1] == size else cv2.resize(f, size, interpolation=cv2.INTER_AREA)
-                for f in self._sim.frames
+                for f in result.frames
             )
             self._frames.append(self._render_view())
         reward = 1.0 if success else 0.0
@@ -206,7 +208,7 @@ class GraspEnv(gym.Env):
         info.update(self._tracker.info(self._sim))
         return obs, reward, terminated, truncated, info
 
-    def render(self):
+    def render(self) -> np.ndarray | list[np.ndarray] | None:
         if self.render_mode == "rgb_array":
             return self._render_view()
         if self.render_mode == "rgb_array_list":
@@ -234,12 +236,18 @@ class GraspEnv(gym.Env):
         return self._T_world_cam.copy()
 
     @property
+    def sim_config(self) -> SimConfig:
+        """The ``SimConfig`` this env's attempts run with (robot, camera, noise, ``sim_options``); scene
+        types may add scene-building fields (the pile's temporary walls) on top."""
+        return self._sim_base
+
+    @property
     def scene_assets(self) -> tuple[ObjectAsset, ...]:
         """The assets of the current scene, by slot."""
         return self._assets
 
     # ------------------------------------------------------------------ helpers
-    def _observe(self) -> dict:
+    def _observe(self) -> Obs:
         obs = self._sim.observe(self._sensor_rng)
         self._T_world_cam = np.array(obs.T_world_cam, dtype=np.float64, copy=True)
         return env_spaces.to_observation(obs, self._extra_names)
@@ -247,7 +255,7 @@ class GraspEnv(gym.Env):
     def _render_view(self) -> np.ndarray:
         return np.array(self._sim.render_view(self.config.render_width, self.config.render_height), copy=True)
 
-    def _attempt_info(self, result: Any, lost: list[int], speed: float, reward: float) -> dict:
+    def _attempt_info(self, result: AttemptResult, lost: list[int], speed: float, reward: float) -> dict[str, Any]:
         slot = result.lifted_slot
         asset = self._assets[slot] if slot is not None else None
         return {

@@ -50,7 +50,7 @@ class RecordAttemptVideo(gym.Wrapper):
         out = self.env.render()
         self.frames.extend(out if isinstance(out, list) else [out])
 
-    def reset(self, **kwargs: Any):
+    def reset(self, **kwargs: Any) -> tuple[dict[str, Any], dict[str, Any]]:
         self._flush()
         obs, info = self.env.reset(**kwargs)
         self.episode_id += 1
@@ -59,7 +59,7 @@ class RecordAttemptVideo(gym.Wrapper):
             self._capture()
         return obs, info
 
-    def step(self, action: Any):
+    def step(self, action: np.ndarray) -> tuple[dict[str, Any], float, bool, bool, dict[str, Any]]:
         obs, reward, terminated, truncated, info = self.env.step(action)
         if self.recording:
             self._capture()

@@ -23,6 +23,15 @@ from sim.config import CameraConfig, DepthNoise
 
 _CV_TO_MJ = np.diag([1.0, -1.0, -1.0])
 _GL_LOCAL = threading.local()
+_GL_CREATED = False  # any thread of this process created a GL context
+
+
+def has_rendered() -> bool:
+    """True once this process (any thread) has created its OpenGL context for rendering.
+
+    GL state does not survive ``fork``: a child forked after this is True cannot render.
+    """
+    return _GL_CREATED
 
 
 def camera_spec_params(cam: CameraConfig) -> dict:
@@ -38,6 +47,7 @@ def camera_spec_params(cam: CameraConfig) -> dict:
 
 
 def _gl_context() -> object:
+    global _GL_CREATED
     ctx = getattr(_GL_LOCAL, "ctx", None)
     if ctx is None:
         from mujoco import gl_context
@@ -47,6 +57,7 @@ def _gl_context() -> object:
         # Sized like the largest offscreen buffer: OSMesa renders into this surface itself.
         ctx = gl_context.GLContext(1280, 960)
         _GL_LOCAL.ctx = ctx
+        _GL_CREATED = True
     ctx.make_current()
     return ctx
 

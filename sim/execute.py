@@ -13,6 +13,11 @@ Stages (shared by the arm and the floating hand; wall-clock seconds of each land
 5. ``close``: squeeze with the bounded grip force.  6. ``lift``: straight up.  7. ``hold``.  8. ``shake``.
 9. ``park``: the robot is teleported out of view (a held object travels with the hand).
 
+:class:`Attempt` moves the hand and times the stages; it touches only the physics (model, data), the
+hand driver and the scene's :class:`sim.index.SceneIndex`. :meth:`sim.Simulator.execute` composes it
+with the simulator's own state: the snapshot restored after a physics blow-up, the noslip solver while
+grasping, the held slot and parking.
+
 Collision threshold: during ``pregrasp`` and ``approach`` the summed normal force of every contact
 between a robot geom and the scene (table, objects, walls) is checked each step; above
 ``SimConfig.collision_force`` (30 N by default: ten times the weight of a 0.3 kg object, far above
@@ -21,21 +26,23 @@ the ~1 N of a finger brushing an object) the attempt is ``collision``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import Callable, TypeVar
 
 import mujoco
 import numpy as np
 import numpy.typing as npt
 
 from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup, check_transform
-from sim.outcome import OutcomeJudge, PhysicsMonitor
+from sim.config import SimConfig
+from sim.drivers import ArmDriver, FloatingDriver
+from sim.index import SceneIndex
+from sim.outcome import OutcomeJudge, PhysicsMonitor, Verdict
 from sim.scene import TABLE_HALF
-from sim.types import AttemptOutcome, Outcome
-
-if TYPE_CHECKING:
-    from sim.simulator import Simulator
+from sim.types import AttemptResult, Outcome
 
 APPROACH_WAYPOINTS = 5
 LIFT_WAYPOINTS = 4
@@ -50,6 +57,10 @@ RECORD_SIZE = (480, 360)
 FLIP = np.diag([-1.0, -1.0, 1.0])  # rotation by π about the TCP z (approach) axis
 #: Grasp targets (tcp) beyond the table's extent or higher than 1 m are unreachable in both modes [m].
 WORKSPACE_HALF = (TABLE_HALF[0], TABLE_HALF[1], 1.0)
+
+T = TypeVar("T")
+#: Renders a third-person RGB frame of the given (width, height) [px].
+ViewFn = Callable[[int, int], np.ndarray]
 
 
 def min_jerk(tau: float) -> float:
@@ -80,35 +91,81 @@ def _parse(grasp: npt.ArrayLike, T_world_cam: npt.ArrayLike) -> tuple[GraspGroup
     return group, check_transform("T_world_cam", T_world_cam)
 
 
-class Attempt:
-    """One grasp execution on a :class:`sim.Simulator` (internal; use ``Simulator.execute``)."""
+@dataclass(frozen=True)
+class WaypointPlan:
+    """IK references of one tcp target.
 
-    def __init__(self, sim: "Simulator", record: bool) -> None:
-        self.sim, self.cfg, self.drv = sim, sim.config, sim.driver
-        self.record = record
+    Attributes:
+        stages: ``transit`` / ``approach`` / ``lift`` → driver references (None when the grasp pose is
+            out of reach and nothing else was solved).
+        residual: pose name (above, pregrasp, grasp, lift) → (position error [m], rotation error [rad]).
+        ok: every waypoint within ``SimConfig.ik_pos_tol`` / ``ik_rot_tol``.
+    """
+
+    stages: dict[str, list[np.ndarray]] | None
+    residual: dict[str, tuple[float, float]]
+    ok: bool
+
+
+@dataclass(frozen=True)
+class PreparedGrasp:
+    """A checked grasp and the plan it will be executed with.
+
+    Attributes:
+        width: the grasp width [m] (clipped to the opening). width_clipped: it was clipped.
+        grasp_world: (4, 4) ``T_world_grasp`` (GraspNet gripper axes). flipped: planned rotated 180° about
+        the approach axis. plan: the waypoints.
+    """
+
+    width: float
+    width_clipped: bool
+    grasp_world: np.ndarray
+    flipped: bool
+    plan: WaypointPlan
+
+
+class Attempt:
+    """One grasp execution: moves the hand through the stages and times them (see the module docstring).
+
+    Args:
+        model, data: the scene's physics. driver: the hand driver. index: the scene's ids.
+        config: the attempt settings. view: renders a third-person frame; given, frames are recorded
+            about every ``RECORD_DT`` simulated seconds and returned in the result.
+    """
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, driver: ArmDriver | FloatingDriver,
+                 index: SceneIndex, config: SimConfig, view: ViewFn | None = None) -> None:
+        self.model, self.data, self.drv, self.index, self.cfg = model, data, driver, index, config
+        self.view = view
         self.timings: dict[str, float] = {}
-        self.monitor = PhysicsMonitor(sim.model, sim.data)
+        self.frames: list[np.ndarray] = []
+        self.monitor = PhysicsMonitor(model, data)
+        self._t_start = time.perf_counter()
         self._t_rec = 0.0
 
     # ------------------------------------------------------------------ stepping
     def _frame(self) -> None:
-        if self.record and self.sim.data.time >= self._t_rec:
-            self.sim._frames.append(self.sim.render_view(*RECORD_SIZE))
-            self._t_rec = self.sim.data.time + RECORD_DT
+        if self.view is not None and self.data.time >= self._t_rec:
+            self.frames.append(self.view(*RECORD_SIZE))
+            self._t_rec = self.data.time + RECORD_DT
 
-    def run(self, refs: list, duration: float, gripper: float | None = None, watch_force: bool = False,
-            shake: bool = False) -> float:
-        """Tracks ``refs`` with min-jerk timing over ``duration`` [s]; returns the max robot-scene force [N]."""
-        sim, drv = self.sim, self.drv
+    def run(self, refs: list[np.ndarray], duration: float, *, gripper: float | None = None,
+            watch_force: bool = False, shake: bool = False) -> float:
+        """Tracks ``refs`` with min-jerk timing over ``duration`` [s]; returns the max robot-scene force [N].
+
+        ``gripper``: half opening to command first [m]; ``watch_force``: stop early above
+        ``SimConfig.collision_force``; ``shake``: add the driver's shake offset.
+        """
+        drv = self.drv
         if gripper is not None:
             drv.set_gripper(gripper)
-        dt = sim.model.opt.timestep
+        dt = self.model.opt.timestep
         steps = max(1, int(math.ceil(duration / dt)))
         f_max = 0.0
-        if len(refs) == 1 and not (watch_force or shake or self.record):
+        if len(refs) == 1 and not (watch_force or shake or self.view is not None):
             drv.apply(refs[0])  # constant reference: step in chunks, check stability between them
             for done in range(0, steps, CHUNK):
-                mujoco.mj_step(sim.model, sim.data, nstep=min(CHUNK, steps - done))
+                mujoco.mj_step(self.model, self.data, nstep=min(CHUNK, steps - done))
                 if not self.monitor.ok():
                     break
             return f_max
@@ -116,9 +173,9 @@ class Attempt:
             t = (i + 1) * dt
             ref = drv.reference(refs, min_jerk(t / duration) if duration > 0 else 1.0)
             drv.apply(drv.shake_offset(ref, t) if shake else ref)
-            mujoco.mj_step(sim.model, sim.data)
+            mujoco.mj_step(self.model, self.data)
             if watch_force:
-                f_max = max(f_max, self.monitor.robot_scene_force(sim.is_robot_geom))
+                f_max = max(f_max, self.monitor.robot_scene_force(self.index.is_robot_geom))
                 if f_max > self.cfg.collision_force:
                     break  # the caller checks the physics before calling it a collision
             if i % 25 == 0 and not self.monitor.ok():
@@ -126,15 +183,19 @@ class Attempt:
             self._frame()
         return f_max
 
-    def timed(self, name: str, fn, *args, **kw):
+    def timed(self, name: str, fn: Callable[..., T], /, *args: object, **kwargs: object) -> T:
+        """``fn(*args, **kwargs)``, its wall-clock seconds added to ``timings[name]``."""
         t0 = time.perf_counter()
-        out = fn(*args, **kw)
+        out = fn(*args, **kwargs)
         self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
         return out
 
+    def physics_ok(self) -> bool:
+        return self.monitor.ok()
+
     # ------------------------------------------------------------------ planning
-    def plan(self, T_tcp: np.ndarray):
-        """Waypoint references for one TCP target; returns (refs by stage, residuals, ok)."""
+    def plan(self, T_tcp: np.ndarray) -> WaypointPlan:
+        """Waypoint references for one tcp target (world frame)."""
         cfg, drv = self.cfg, self.drv
         approach = T_tcp[:3, 2]
         T_pre = T_tcp.copy()
@@ -147,7 +208,7 @@ class Attempt:
         key, key_res = drv.plan([T_tcp], None, cfg.ik_pos_tol, cfg.ik_rot_tol)
         if not (key_res[0][0] <= cfg.ik_pos_tol and key_res[0][1] <= cfg.ik_rot_tol):
             zero = (float("nan"), float("nan"))
-            return None, {"above": zero, "pregrasp": zero, "grasp": key_res[0], "lift": zero}, False
+            return WaypointPlan(None, {"above": zero, "pregrasp": zero, "grasp": key_res[0], "lift": zero}, False)
         targets = [T_above, T_pre] + _line(T_pre, T_tcp, APPROACH_WAYPOINTS) + _line(T_tcp, T_lift, LIFT_WAYPOINTS)
         refs, res = drv.plan(targets, key[0], cfg.ik_pos_tol, cfg.ik_rot_tol)
         ia, ip, ig = 0, 1, 1 + APPROACH_WAYPOINTS
@@ -155,145 +216,103 @@ class Attempt:
         worst = max(res, key=lambda r: r[0] / cfg.ik_pos_tol + r[1] / cfg.ik_rot_tol)  # lift included
         ok = worst[0] <= cfg.ik_pos_tol and worst[1] <= cfg.ik_rot_tol
         stages = {"transit": refs[: ip + 1], "approach": refs[ip: ig + 1], "lift": refs[ig:]}
-        return stages, residual, ok
+        return WaypointPlan(stages, residual, ok)
 
+    def prepare(self, grasp: npt.ArrayLike, T_world_cam: npt.ArrayLike) -> PreparedGrasp | AttemptResult:
+        """Stages ``check`` and ``ik``: the grasp ready to execute, or the final result when it cannot be.
 
-def execute_grasp(sim: "Simulator", grasp: npt.ArrayLike, T_world_cam: npt.ArrayLike, record: bool = False) -> AttemptOutcome:
-    """Runs one attempt on ``sim`` (see module docstring); always leaves the robot parked."""
-    t_start = time.perf_counter()
-    group, T_wc = _parse(grasp, T_world_cam)
-    att = Attempt(sim, record)
-    sim._frames = []
-    g = DEFAULT_GRIPPER
+        Raises ``ValueError`` (naming the field) for a NaN/inf entry or a wrong shape of either input.
+        """
+        t_start = self._t_start
+        group, T_wc = _parse(grasp, T_world_cam)
+        g = DEFAULT_GRIPPER
+        group, rot_check = group.checked_rotations()
+        if not bool(rot_check.valid[0]):
+            return self.result(Verdict(Outcome.INVALID, f"rotation is not orthonormal within 1e-3 "
+                                       f"(error {float(rot_check.error[0]):.3g})"))
+        group, clipped = group.clipped_widths(g.max_opening)
+        T_tcp = T_wc @ group.tcp_poses()[0]
+        unplanned = PreparedGrasp(float(group.widths[0]), bool(clipped[0]), T_wc @ group.poses[0], False,
+                                  WaypointPlan(None, {}, False))
+        palm = T_tcp[:3, 3] - (g.finger_length + g.finger_thickness / 2) * T_tcp[:3, 2]
+        self.timings["check"] = time.perf_counter() - t_start
+        if palm[2] < 0.0:
+            return self.result(Verdict(Outcome.UNREACHABLE, f"hand below the table top (palm centre z = "
+                                       f"{palm[2]:.3f} m)"), unplanned)
+        p = T_tcp[:3, 3]
+        if abs(p[0]) > WORKSPACE_HALF[0] or abs(p[1]) > WORKSPACE_HALF[1] or p[2] > WORKSPACE_HALF[2]:
+            return self.result(Verdict(Outcome.UNREACHABLE, f"tcp {np.round(p, 3).tolist()} m outside the workspace "
+                                       f"|x| <= {WORKSPACE_HALF[0]}, |y| <= {WORKSPACE_HALF[1]}, "
+                                       f"z <= {WORKSPACE_HALF[2]}"), unplanned)
+        best: PreparedGrasp | None = None
+        for flipped in (False, True):  # IK, trying the 180°-flipped grasp when needed
+            T = T_tcp.copy()
+            if flipped:
+                T[:3, :3] = T[:3, :3] @ FLIP
+            plan = self.timed("ik", self.plan, T)
+            if best is None or plan.ok:
+                best = dataclasses.replace(unplanned, flipped=flipped, plan=plan)
+            if plan.ok:
+                break
+        if not best.plan.ok:
+            cfg = self.cfg
+            name, (pos, rot) = max(((k, r) for k, r in best.plan.residual.items() if np.isfinite(r[0])),
+                                   key=lambda kr: kr[1][0] / cfg.ik_pos_tol + kr[1][1] / cfg.ik_rot_tol)
+            return self.result(Verdict(Outcome.UNREACHABLE, f"IK residual at the {name} pose {pos * 1e3:.1f} mm / "
+                                       f"{math.degrees(rot):.2f} deg exceeds tolerance (both gripper flips tried)"),
+                               best)
+        return best
 
-    group, rot_check = group.checked_rotations()
-    if not bool(rot_check.valid[0]):
-        return AttemptOutcome(Outcome.INVALID, f"rotation is not orthonormal within 1e-3 "
-                              f"(error {float(rot_check.error[0]):.3g})", timings=_total(att, t_start))
-    group, clipped = group.clipped_widths(g.max_opening)
-    width_clipped = bool(clipped[0])
-    T_world_grasp = T_wc @ group.poses[0]
-    T_tcp = T_wc @ group.tcp_poses()[0]
-    palm = T_tcp[:3, 3] - (g.finger_length + g.finger_thickness / 2) * T_tcp[:3, 2]
-    common = dict(width_clipped=width_clipped, grasp_world=T_world_grasp)
-    att.timings["check"] = time.perf_counter() - t_start
-    if palm[2] < 0.0:
-        return AttemptOutcome(Outcome.UNREACHABLE, f"hand below the table top (palm centre z = {palm[2]:.3f} m)",
-                              timings=_total(att, t_start), **common)
-    p = T_tcp[:3, 3]
-    if abs(p[0]) > WORKSPACE_HALF[0] or abs(p[1]) > WORKSPACE_HALF[1] or p[2] > WORKSPACE_HALF[2]:
-        return AttemptOutcome(Outcome.UNREACHABLE, f"tcp {np.round(p, 3).tolist()} m outside the workspace "
-                              f"|x| <= {WORKSPACE_HALF[0]}, |y| <= {WORKSPACE_HALF[1]}, z <= {WORKSPACE_HALF[2]}",
-                              timings=_total(att, t_start), **common)
-
-    # IK, trying the 180°-flipped grasp when needed.
-    best = None
-    for flipped in (False, True):
-        T = T_tcp.copy()
-        if flipped:
-            T[:3, :3] = T[:3, :3] @ FLIP
-        stages, residual, ok = att.timed("ik", att.plan, T)
-        if best is None or ok:
-            best = (stages, residual, ok, flipped)
-        if ok:
-            break
-    stages, residual, ok, flipped = best
-    common.update(ik_residual=residual, flipped=flipped)
-    if not ok:
-        name, (pos, rot) = max(((k, r) for k, r in residual.items() if np.isfinite(r[0])),
-                               key=lambda kr: kr[1][0] / sim.config.ik_pos_tol + kr[1][1] / sim.config.ik_rot_tol)
-        return AttemptOutcome(Outcome.UNREACHABLE, f"IK residual at the {name} pose {pos * 1e3:.1f} mm / "
-                              f"{math.degrees(rot):.2f} deg exceeds tolerance (both gripper flips tried)",
-                              timings=_total(att, t_start), **common)
-
-    snap = sim.snapshot()
-    judge = OutcomeJudge(sim)
-    if sim.held_slot is not None:  # a previous success never removed: drop it behind the base
-        sim.held_slot = None
-    try:
-        result = _run_stages(att, stages, group.widths[0], judge)
-    finally:
-        sim.model.opt.noslip_iterations = 0
-    if result is None or not att.monitor.ok():
-        sim.restore(snap)
-        return AttemptOutcome(Outcome.INVALID, "physics", timings=_total(att, t_start),
-                              details={"warnings": float(att.monitor.new_warnings())}, **common)
-    outcome, reason, lifted, held, details = result
-    att.timed("park", _park, sim, held)
-    return AttemptOutcome(outcome, reason, held, _total(att, t_start), lifted_slots=tuple(lifted), details=details,
-                          **common)
-
-
-def _run_stages(att: Attempt, stages: dict, width: float, judge: OutcomeJudge):
-    sim, cfg, drv = att.sim, att.cfg, att.drv
-    g = DEFAULT_GRIPPER
-    half_open = min(width + cfg.width_margin, g.max_opening) / 2.0
-    transit = [drv.current()] + stages["transit"]
-    f = att.timed("pregrasp", att.run, transit, max(0.3, drv.duration(transit, TRANSIT_SPEED)), half_open, True)
-    if not att.monitor.ok():
+    # ------------------------------------------------------------------ stages
+    def move_in(self, grasp: PreparedGrasp) -> Verdict | None:
+        """Stages ``pregrasp`` and ``approach``: a ``collision`` verdict, or None (then check :meth:`physics_ok`)."""
+        cfg, drv, stages = self.cfg, self.drv, grasp.plan.stages
+        half_open = min(grasp.width + cfg.width_margin, DEFAULT_GRIPPER.max_opening) / 2.0
+        transit = [drv.current()] + stages["transit"]
+        appr = stages["approach"]
+        for name, refs, speed, gripper in (("pregrasp", transit, TRANSIT_SPEED, half_open),
+                                           ("approach", appr, APPROACH_SPEED, None)):
+            f = self.timed(name, self.run, refs, max(0.3, drv.duration(refs, speed)), gripper=gripper,
+                           watch_force=True)
+            if not self.monitor.ok():
+                return None
+            if f > cfg.collision_force:
+                return Verdict(Outcome.COLLISION, f"robot-scene contact force {f:.0f} N during {name}",
+                               details={"force": float(f)})
         return None
-    if f > cfg.collision_force:
-        return Outcome.COLLISION, f"robot-scene contact force {f:.0f} N during pregrasp", [], None, {"force": float(f)}
-    appr = stages["approach"]
-    f = att.timed("approach", att.run, appr, max(0.3, drv.duration(appr, APPROACH_SPEED)), None, True)
-    if not att.monitor.ok():
-        return None
-    if f > cfg.collision_force:
-        return Outcome.COLLISION, f"robot-scene contact force {f:.0f} N during approach", [], None, {"force": float(f)}
-    hold_ref = [appr[-1]]
-    sim.model.opt.noslip_iterations = int(cfg.noslip_iterations)  # only while grasping (2x step cost)
-    att.timed("close", att.run, hold_ref, CLOSE_TIME, -0.01)
-    judge.after_close()
-    lift = stages["lift"]
-    att.timed("lift", att.run, lift, max(0.3, drv.duration(lift, LIFT_SPEED)))
-    judge.after_stage("lift")
-    top = [lift[-1]]
-    if cfg.hold_time > 0:
-        judge.mark_hold_start()
-        att.timed("hold", att.run, top, cfg.hold_time)
-        judge.after_stage("hold")
-        judge.details["hold_slip_m"] = judge.hold_slip()
-    if cfg.shake:
-        att.timed("shake", att.run, top, 1.0, None, False, True)
-        att.timed("shake", att.run, top, 0.25)
-        judge.after_stage("shake")
-    if not att.monitor.ok():
-        return None
-    return judge.verdict()
 
+    def grip_and_lift(self, grasp: PreparedGrasp, judge: OutcomeJudge) -> Verdict | None:
+        """Stages ``close``, ``lift``, ``hold`` and ``shake``: the judge's verdict, or None when the physics
+        went unstable."""
+        cfg, drv, stages = self.cfg, self.drv, grasp.plan.stages
+        self.timed("close", self.run, [stages["approach"][-1]], CLOSE_TIME, gripper=-0.01)
+        judge.after_close()
+        lift = stages["lift"]
+        self.timed("lift", self.run, lift, max(0.3, drv.duration(lift, LIFT_SPEED)))
+        judge.after_stage("lift")
+        top = [lift[-1]]
+        if cfg.hold_time > 0:
+            judge.mark_hold_start()
+            self.timed("hold", self.run, top, cfg.hold_time)
+            judge.after_stage("hold")
+            judge.details["hold_slip_m"] = judge.hold_slip()
+        if cfg.shake:
+            self.timed("shake", self.run, top, 1.0, shake=True)
+            self.timed("shake", self.run, top, 0.25)
+            judge.after_stage("shake")
+        if not self.monitor.ok():
+            return None
+        return judge.verdict()
 
-def _park(sim: "Simulator", held: int | None) -> None:
-    """Teleports the robot to its park pose; a held object keeps its pose relative to the hand."""
-    drv = sim.driver
-    d = sim.data
-    if held is None:
-        drv.set_fingers(DEFAULT_GRIPPER.max_opening / 2)
-    T_hand_obj = None
-    if held is not None:
-        T_wh = np.eye(4)
-        T_wh[:3, :3] = d.xmat[drv.hand_body].reshape(3, 3)
-        T_wh[:3, 3] = d.xpos[drv.hand_body]
-        T_hand_obj = np.linalg.inv(T_wh) @ sim.object_pose(held)
-    drv.park()
-    mujoco.mj_kinematics(sim.model, d)
-    if held is not None:
-        T_wh = np.eye(4)
-        T_wh[:3, :3] = d.xmat[drv.hand_body].reshape(3, 3)
-        T_wh[:3, 3] = d.xpos[drv.hand_body]
-        T = T_wh @ T_hand_obj
-        a = sim.obj_qadr[held]
-        # Body pose = free-joint pose (the body frame is the object's file frame).
-        d.qpos[a:a + 3] = T[:3, 3]
-        q = np.empty(4)
-        mujoco.mju_mat2Quat(q, np.ascontiguousarray(T[:3, :3]).reshape(9))
-        d.qpos[a + 3:a + 7] = q
-        d.qvel[sim.obj_dadr[held]:sim.obj_dadr[held] + 6] = 0.0
-    sim.held_slot = held
-    mujoco.mj_forward(sim.model, d)
-    sim.settle(max_time=1.0)
-
-
-def _total(att: Attempt, t_start: float) -> dict[str, float]:
-    t = dict(att.timings)
-    t["total"] = time.perf_counter() - t_start
-    return t
+    # ------------------------------------------------------------------ result
+    def result(self, verdict: Verdict, grasp: PreparedGrasp | None = None) -> AttemptResult:
+        """The :class:`AttemptResult` of ``verdict`` for ``grasp`` (None: the row was unusable), with the
+        timings (``total`` until now) and the recorded frames."""
+        timings = dict(self.timings)
+        timings["total"] = time.perf_counter() - self._t_start
+        if grasp is None:
+            return AttemptResult(verdict.outcome, verdict.reason, timings=timings, details=verdict.details)
+        return AttemptResult(verdict.outcome, verdict.reason, verdict.held_slot, timings,
+                             ik_residual=grasp.plan.residual, width_clipped=grasp.width_clipped,
+                             grasp_world=grasp.grasp_world, flipped=grasp.flipped, lifted_slots=verdict.lifted_slots,
+                             details=verdict.details, frames=tuple(self.frames))

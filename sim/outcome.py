@@ -6,20 +6,21 @@ warning (bad qacc — after which MuJoCo silently resets the data —, contact/c
 fingers after each stage, then returns exactly one :class:`sim.types.Outcome` (definitions there).
 
 "Between the fingers" = the object touches both finger pads. "Lifted" = its body origin rose at least
-``SimConfig.success_height`` above where it was before the attempt.
+``SimConfig.success_height`` above where it was before the attempt. The judge reads only the physics
+data, the scene's :class:`sim.index.SceneIndex` and the hand driver's tcp pose and opening.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
+from typing import Mapping, Sequence
 
 import mujoco
 import numpy as np
 
+from sim.drivers import HandDriver
+from sim.index import SceneIndex
 from sim.types import Outcome
-
-if TYPE_CHECKING:
-    from sim.simulator import Simulator
 
 _WATCHED = (
     mujoco.mjtWarning.mjWARN_BADQACC,
@@ -71,78 +72,115 @@ class PhysicsMonitor:
         return total
 
 
-def slots_between_fingers(sim: "Simulator") -> set[int]:
+def slots_between_fingers(data: mujoco.MjData, index: SceneIndex) -> set[int]:
     """Slots whose object touches both finger pads now."""
-    d = sim.data
-    n = d.ncon
+    n = data.ncon
     if n == 0:
         return set()
-    g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
-    left, right = sim.pad_geoms
+    g1, g2 = data.contact.geom1[:n], data.contact.geom2[:n]
+    left, right = index.pad_geoms
     touching: list[set[int]] = [set(), set()]
     for a, b in zip(g1, g2):
         for pad, other in ((a, b), (b, a)):
-            k = sim.geom_slot[other]
+            k = index.geom_slot[other]
             if k >= 0 and pad in (left, right):
                 touching[0 if pad == left else 1].add(int(k))
     return touching[0] & touching[1]
 
 
-class OutcomeJudge:
-    """Collects the evidence of one attempt and classifies it."""
+@dataclass(frozen=True)
+class Verdict:
+    """The judge's classification of one attempt.
 
-    def __init__(self, sim: "Simulator") -> None:
-        self.sim = sim
-        self.active = [k for k in range(sim.num_objects) if k not in sim._removed]
-        self.z0 = {k: float(sim.data.xpos[sim.obj_body[k], 2]) for k in self.active}
+    Attributes:
+        outcome: the :class:`Outcome`. reason: human-readable detail.
+        lifted_slots: slots that rose >= ``success_height`` (sorted).
+        held_slot: the slot held at the end (success only), else None.
+        details: measurements (opening after closing [m], largest rise [m], hold slip [m], force [N], ...).
+    """
+
+    outcome: Outcome
+    reason: str
+    lifted_slots: tuple[int, ...] = ()
+    held_slot: int | None = None
+    details: dict[str, float] = field(default_factory=dict)
+
+
+class OutcomeJudge:
+    """Collects the evidence of one attempt and classifies it.
+
+    Args:
+        data: the scene's physics data. index: its ids.
+        start_heights: active slot → body-origin height [m] before the attempt (removed slots left out).
+        hand: the hand driver (tcp pose, finger opening).
+        success_height: rise [m] that counts an object as lifted (``SimConfig.success_height``).
+    """
+
+    def __init__(self, data: mujoco.MjData, index: SceneIndex, start_heights: Mapping[int, float],
+                 hand: HandDriver, success_height: float) -> None:
+        self.data, self.index, self.hand = data, index, hand
+        self.success_height = success_height
+        self.z0 = {int(k): float(z) for k, z in start_heights.items()}
         self.grasped: set[int] = set()
         self.opening_after_close = float("nan")
         self.lost_stage: str | None = None
         self.details: dict[str, float] = {}
+        self._hold_start: dict[int, np.ndarray] = {}
+
+    @classmethod
+    def at_rest(cls, data: mujoco.MjData, index: SceneIndex, active: Sequence[int], hand: HandDriver,
+                success_height: float) -> "OutcomeJudge":
+        """A judge whose start heights are the current heights of the ``active`` slots."""
+        return cls(data, index, {k: float(data.xpos[index.obj_body[k], 2]) for k in active}, hand, success_height)
+
+    def _between(self) -> set[int]:
+        return slots_between_fingers(self.data, self.index)
 
     def after_close(self) -> None:
-        self.grasped = slots_between_fingers(self.sim)
-        self.opening_after_close = self.sim.driver.opening()
+        self.grasped = self._between()
+        self.opening_after_close = self.hand.opening()
 
     def after_stage(self, stage: str) -> None:
-        if self.grasped and self.lost_stage is None and not (slots_between_fingers(self.sim) & self.grasped):
+        if self.grasped and self.lost_stage is None and not (self._between() & self.grasped):
             self.lost_stage = stage
 
     def _in_hand(self, k: int) -> np.ndarray:
-        T_tcp = self.sim.driver.tcp_pose()
-        p = self.sim.data.xpos[self.sim.obj_body[k]]
+        T_tcp = self.hand.tcp_pose()
+        p = self.data.xpos[self.index.obj_body[k]]
         return T_tcp[:3, :3].T @ (p - T_tcp[:3, 3])
 
     def mark_hold_start(self) -> None:
         """Remembers where the grasped objects sit in the hand (tcp frame) as the hold begins."""
-        self._hold_start = {k: self._in_hand(k) for k in self.grasped & slots_between_fingers(self.sim)}
+        self._hold_start = {k: self._in_hand(k) for k in self.grasped & self._between()}
 
     def hold_slip(self) -> float:
         """Largest displacement [m] of a grasped object relative to the tcp since :meth:`mark_hold_start`."""
-        start = getattr(self, "_hold_start", {})
-        return max((float(np.linalg.norm(self._in_hand(k) - p)) for k, p in start.items()), default=float("nan"))
+        return max((float(np.linalg.norm(self._in_hand(k) - p)) for k, p in self._hold_start.items()),
+                   default=float("nan"))
 
     def rises(self) -> dict[int, float]:
-        return {k: float(self.sim.data.xpos[self.sim.obj_body[k], 2]) - z for k, z in self.z0.items()}
+        return {k: float(self.data.xpos[self.index.obj_body[k], 2]) - z for k, z in self.z0.items()}
 
-    def verdict(self) -> tuple[Outcome, str, list[int], int | None, dict[str, float]]:
-        """(outcome, reason, lifted slots, held slot or None, details)."""
-        h = self.sim.config.success_height
+    def verdict(self) -> Verdict:
+        """The strict outcome now (definitions in :class:`sim.types.Outcome`)."""
+        h = self.success_height
         rises = self.rises()
-        lifted = sorted(k for k, r in rises.items() if r >= h)
-        between = slots_between_fingers(self.sim)
+        lifted = tuple(sorted(k for k, r in rises.items() if r >= h))
+        between = self._between()
         details = dict(self.details, opening_after_close=self.opening_after_close,
                        max_rise=max(rises.values(), default=0.0))
         if len(lifted) >= 2:
-            return Outcome.MULTIPLE, f"{len(lifted)} objects lifted (slots {lifted})", lifted, None, details
+            return Verdict(Outcome.MULTIPLE, f"{len(lifted)} objects lifted (slots {list(lifted)})", lifted, None,
+                           details)
         if len(lifted) == 1 and lifted[0] in between:
-            return Outcome.SUCCESS, f"slot {lifted[0]} lifted {rises[lifted[0]]:.3f} m and held", lifted, lifted[0], details
+            return Verdict(Outcome.SUCCESS, f"slot {lifted[0]} lifted {rises[lifted[0]]:.3f} m and held", lifted,
+                           lifted[0], details)
         if self.grasped:
             if self.lost_stage is not None:
                 reason = f"lost during {self.lost_stage}"
             else:
                 k = min(self.grasped)
                 reason = f"held but rose only {rises.get(k, 0.0):.3f} m (< {h} m)"
-            return Outcome.SLIPPED, reason, lifted, None, details
-        return Outcome.EMPTY, f"fingers closed on nothing (opening {self.opening_after_close * 1e3:.1f} mm)", \
-            lifted, None, details
+            return Verdict(Outcome.SLIPPED, reason, lifted, None, details)
+        return Verdict(Outcome.EMPTY, f"fingers closed on nothing (opening {self.opening_after_close * 1e3:.1f} mm)",
+                       lifted, None, details)

@@ -7,8 +7,9 @@
     if result.outcome is Outcome.SUCCESS:
         sim.remove_object(result.lifted_slot)
 
-The scene is compiled once; removing objects and toggling walls change model fields in place (no
-recompile), so the renderer and IK stay valid for the whole episode.
+The scene is compiled once and its ids resolved once (:attr:`Simulator.index`); removing objects and
+toggling walls change model fields in place (no recompile), so the renderer and IK stay valid for the
+whole episode.
 """
 
 from __future__ import annotations
@@ -21,13 +22,16 @@ import numpy as np
 import numpy.typing as npt
 
 from assets.types import ObjectAsset
-from graspfom.grasp import check_transform
+from graspfom.grasp import DEFAULT_GRIPPER, check_transform
 from sim.camera import FrameRenderer, apply_depth_noise
 from sim.config import SimConfig
 from sim.drivers import make_driver
 from sim.exceptions import SceneError
-from sim.scene import TABLE_HALF, build_scene_spec, object_body
-from sim.types import AttemptOutcome, CameraView, ObjectState, Observation
+from sim.execute import Attempt
+from sim.index import SceneIndex
+from sim.outcome import OutcomeJudge, Verdict
+from sim.scene import TABLE_HALF, build_scene_spec
+from sim.types import AttemptResult, CameraView, ObjectState, Observation, Outcome
 
 HIDDEN_GROUP = 5
 #: Removed objects wait here (world position of slot k: REMOVED_AT + (k, 0, 0)).
@@ -76,13 +80,18 @@ class Simulator:
         self.spec = spec
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
-        self._index(wall_names)
+        self.index = SceneIndex.build(self.model, len(objects), wall_names, [c.name for c in self.config.cameras])
+        m = self.model
+        walls = self.index.wall_geoms
+        self._wall_type = m.geom_contype[walls].copy() if len(walls) else None
+        self._col_verts = [np.concatenate([p.vertices for p in a.collision], axis=0) for a in self.objects]
+        self._obj_geom_state = (m.geom_contype.copy(), m.geom_conaffinity.copy(), m.geom_group.copy(),
+                                m.body_gravcomp.copy())
         self.driver = make_driver(self.model, self.data, self.config.robot)
         self._removed: set[int] = set()
         self._walls_on = bool(wall_names)
-        self.held_slot: int | None = None
+        self._held: int | None = None
         self._renderer: FrameRenderer | None = None
-        self._frames: list[np.ndarray] = []
         self._view_cam = mujoco.MjvCamera()
         self._view_cam.type = mujoco.mjtCamera.mjCAMERA_FREE
         self._view_cam.lookat[:] = [-0.15, 0.0, 0.15]
@@ -91,46 +100,34 @@ class Simulator:
         self.driver.set_fingers(self.model.jnt_range[self.model.joint("finger_left").id, 1])
         mujoco.mj_forward(self.model, self.data)
 
-    # ------------------------------------------------------------------ indexing
-    def _index(self, wall_names: list[str]) -> None:
-        m = self.model
-        n = len(self.objects)
-        self.obj_body = np.array([m.body(object_body(k)).id for k in range(n)], dtype=int)
-        self.obj_qadr = np.array([m.jnt_qposadr[m.joint(f"{object_body(k)}/free").id] for k in range(n)], dtype=int)
-        self.obj_dadr = np.array([m.jnt_dofadr[m.joint(f"{object_body(k)}/free").id] for k in range(n)], dtype=int)
-        self.geom_slot = np.full(m.ngeom, -1, dtype=int)
-        for k, b in enumerate(self.obj_body):
-            self.geom_slot[m.geom_bodyid == b] = k
-        robot_roots = [m.body(name).id for name in ("link0", "hand_mount") if mujoco.mj_name2id(
-            m, mujoco.mjtObj.mjOBJ_BODY, name) >= 0]
-        root_of = m.body_rootid
-        self.is_robot_geom = np.isin(root_of[m.geom_bodyid], robot_roots)
-        self.pad_geoms = (m.geom("finger_left_pad").id, m.geom("finger_right_pad").id)
-        self.table_geom = m.geom("table").id
-        self.wall_geoms = np.array([m.geom(w).id for w in wall_names], dtype=int)
-        self._wall_type = m.geom_contype[self.wall_geoms].copy() if len(self.wall_geoms) else None
-        self.mask_lut = np.where(self.geom_slot >= 0, self.geom_slot + 1, 0).astype(np.int32)
-        self._col_verts = []
-        for k, a in enumerate(self.objects):
-            self._col_verts.append(np.concatenate([p.vertices for p in a.collision], axis=0))
-        self.cam_ids = {c.name: m.camera(c.name).id for c in self.config.cameras}
-        self._obj_geom_state = (m.geom_contype.copy(), m.geom_conaffinity.copy(), m.geom_group.copy(),
-                                m.body_gravcomp.copy())
-
     @property
     def num_objects(self) -> int:
         return len(self.objects)
 
+    @property
+    def held_slot(self) -> int | None:
+        """The slot parked in the hand after a success that was not removed, else None."""
+        return self._held
+
+    @property
+    def removed_slots(self) -> frozenset[int]:
+        """Slots taken out with :meth:`remove_object`."""
+        return frozenset(self._removed)
+
+    def active_slots(self) -> list[int]:
+        """Slots still in the scene (not removed), ascending."""
+        return [k for k in range(self.num_objects) if k not in self._removed]
+
     # ------------------------------------------------------------------ scene edits
     def set_walls(self, enabled: bool) -> None:
         """Enables/disables the temporary walls (collision only, never rendered) without recompiling."""
-        if len(self.wall_geoms) == 0:
+        if len(self.index.wall_geoms) == 0:
             if enabled:
                 raise SceneError("this scene has no walls; set SimConfig.walls to build them")
             return
         bits = self._wall_type if enabled else np.zeros_like(self._wall_type)
-        self.model.geom_contype[self.wall_geoms] = bits
-        self.model.geom_conaffinity[self.wall_geoms] = bits
+        self.model.geom_contype[self.index.wall_geoms] = bits
+        self.model.geom_conaffinity[self.index.wall_geoms] = bits
         self._walls_on = bool(enabled)
         mujoco.mj_forward(self.model, self.data)
 
@@ -144,21 +141,46 @@ class Simulator:
         slot = self._check_slot(slot)
         self._removed.add(slot)
         self._apply_removed(slot)
-        if self.held_slot == slot:
-            self.held_slot = None
+        if self._held == slot:
+            self._held = None
         mujoco.mj_forward(self.model, self.data)
 
     def _apply_removed(self, slot: int) -> None:
-        m, d = self.model, self.data
-        geoms = self.geom_slot == slot
+        m, d, ix = self.model, self.data, self.index
+        geoms = ix.geom_slot == slot
         m.geom_contype[geoms] = 0
         m.geom_conaffinity[geoms] = 0
         m.geom_group[geoms] = HIDDEN_GROUP
-        m.body_gravcomp[self.obj_body[slot]] = 1.0
-        a = self.obj_qadr[slot]
+        m.body_gravcomp[ix.obj_body[slot]] = 1.0
+        a = ix.obj_qadr[slot]
         d.qpos[a:a + 3] = REMOVED_AT + [slot, 0.0, 0.0]
         d.qpos[a + 3:a + 7] = [1.0, 0.0, 0.0, 0.0]
-        d.qvel[self.obj_dadr[slot]:self.obj_dadr[slot] + 6] = 0.0
+        d.qvel[ix.obj_dadr[slot]:ix.obj_dadr[slot] + 6] = 0.0
+
+    def _write_pose(self, slot: int, T_world_obj: np.ndarray) -> None:
+        """Free-joint qpos of ``slot`` = ``T_world_obj`` (the body frame is the file frame), at rest."""
+        a, v = self.index.obj_qadr[slot], self.index.obj_dadr[slot]
+        self.data.qpos[a:a + 3] = T_world_obj[:3, 3]
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, np.ascontiguousarray(T_world_obj[:3, :3]).reshape(9))
+        self.data.qpos[a + 3:a + 7] = q
+        self.data.qvel[v:v + 6] = 0.0
+
+    def set_object_pose(self, slot: int, T_world_obj: npt.ArrayLike) -> None:
+        """Teleports slot ``slot``'s object to ``T_world_obj`` (4, 4), at rest (kinematics updated)."""
+        slot = self._check_slot(slot)
+        if slot in self._removed:
+            raise SceneError(f"slot {slot} was removed; only objects in the scene can be moved")
+        self._write_pose(slot, check_transform("T_world_obj", T_world_obj))
+        mujoco.mj_forward(self.model, self.data)
+
+    def set_noslip(self, enabled: bool) -> None:
+        """Switches MuJoCo's noslip solver to ``SimConfig.noslip_iterations`` (on) or 0 (off).
+
+        The attempt turns it on from closing to the end of the hold/shake: it removes creep in held
+        objects but doubles the step cost in clutter.
+        """
+        self.model.opt.noslip_iterations = int(self.config.noslip_iterations) if enabled else 0
 
     # ------------------------------------------------------------------ physics
     def step(self, n: int = 1) -> None:
@@ -168,9 +190,10 @@ class Simulator:
     def object_speeds(self) -> np.ndarray:
         """(N,) linear speed [m/s] of each non-removed object (0 for removed ones)."""
         v = np.zeros(self.num_objects)
+        dadr = self.index.obj_dadr
         for k in range(self.num_objects):
-            if k not in self._removed and k != self.held_slot:
-                dv = self.data.qvel[self.obj_dadr[k]:self.obj_dadr[k] + 6]
+            if k not in self._removed and k != self._held:
+                dv = self.data.qvel[dadr[k]:dadr[k] + 6]
                 v[k] = np.linalg.norm(dv[:3]) + 0.05 * np.linalg.norm(dv[3:])
         return v
 
@@ -213,7 +236,7 @@ class Simulator:
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         state = np.empty(mujoco.mj_stateSize(self.model, spec))
         mujoco.mj_getState(self.model, self.data, state, spec)
-        return Snapshot(state, frozenset(self._removed), self._walls_on, self.held_slot)
+        return Snapshot(state, frozenset(self._removed), self._walls_on, self._held)
 
     def restore(self, snapshot: Snapshot) -> None:
         """Restores a :meth:`snapshot` of this simulator."""
@@ -221,7 +244,7 @@ class Simulator:
             raise TypeError(f"restore needs a Snapshot from this simulator, got {type(snapshot).__name__}")
         contype, conaff, group, gravcomp = self._obj_geom_state
         m = self.model
-        objs = self.geom_slot >= 0
+        objs = self.index.geom_slot >= 0
         m.geom_contype[objs], m.geom_conaffinity[objs], m.geom_group[objs] = contype[objs], conaff[objs], group[objs]
         m.body_gravcomp[:] = gravcomp
         self.wake()
@@ -230,15 +253,15 @@ class Simulator:
         for k in self._removed:
             self._apply_removed(k)
         mujoco.mj_setState(m, self.data, snapshot.state, mujoco.mjtState.mjSTATE_INTEGRATION)
-        if len(self.wall_geoms):
+        if len(self.index.wall_geoms):
             self.set_walls(snapshot.walls)
-        self.held_slot = snapshot.held
+        self._held = snapshot.held
         mujoco.mj_forward(m, self.data)
 
     # ------------------------------------------------------------------ state queries
     def object_pose(self, slot: int) -> np.ndarray:
         """``T_world_obj`` (4, 4) of slot ``slot``."""
-        b = self.obj_body[self._check_slot(slot)]
+        b = self.index.obj_body[self._check_slot(slot)]
         T = np.eye(4)
         T[:3, :3] = self.data.xmat[b].reshape(3, 3)
         T[:3, 3] = self.data.xpos[b]
@@ -262,7 +285,7 @@ class Simulator:
             T = self.object_pose(k)
             low = np.inf if removed else self.lowest_point(k)
             com = T[:3, :3] @ a.com + T[:3, 3]
-            on = (not removed and k != self.held_slot and com[2] > 0.0 and abs(com[0]) <= hx
+            on = (not removed and k != self._held and com[2] > 0.0 and abs(com[0]) <= hx
                   and abs(com[1]) <= hy and low < ON_TABLE_MAX_HEIGHT)
             out.append(ObjectState(k, a.name, a.graspnet_id, T, bool(on), removed, float(low)))
         return out
@@ -271,11 +294,11 @@ class Simulator:
     @property
     def renderer(self) -> FrameRenderer:
         if self._renderer is None:
-            self._renderer = FrameRenderer(self.model, self.mask_lut)
+            self._renderer = FrameRenderer(self.model, self.index.mask_lut)
         return self._renderer
 
     def _view(self, cam, rgb: bool, depth: bool, mask: bool, rng: np.random.Generator | None) -> CameraView:
-        img, z, seg = self.renderer.render(self.data, self.cam_ids[cam.name], cam.width, cam.height, rgb, depth, mask)
+        img, z, seg = self.renderer.render(self.data, self.index.cam_ids[cam.name], cam.width, cam.height, rgb, depth, mask)
         if z is not None and self.config.depth_noise is not None:
             if rng is None:
                 raise ValueError("SimConfig.depth_noise is set: pass sensor_rng (the episode's sensor Generator)")
@@ -299,21 +322,64 @@ class Simulator:
         img, _, _ = self.renderer.render(self.data, self._view_cam, int(width), int(height), True, False, False)
         return img
 
-    @property
-    def frames(self) -> list[np.ndarray]:
-        """Third-person frames of the last ``execute(record=True)`` (about 25 per simulated second)."""
-        return list(self._frames)
-
     # ------------------------------------------------------------------ grasping
-    def execute(self, grasp: npt.ArrayLike, T_world_cam: npt.ArrayLike, record: bool = False) -> AttemptOutcome:
+    def execute(self, grasp: npt.ArrayLike, T_world_cam: npt.ArrayLike, *, record: bool = False) -> AttemptResult:
         """Executes one grasp row (camera frame of ``T_world_cam``): pre-grasp, approach, close, lift, hold,
-        optional shake; classifies the outcome; parks the robot. See :mod:`sim.execute`.
+        optional shake; classifies the outcome; parks the robot. Stages in :mod:`sim.execute`.
+
+        ``record``: return the third-person frames of the motion in ``AttemptResult.frames``. A physics
+        blow-up restores the state from before the attempt (outcome ``invalid``, reason ``physics``).
 
         Raises ``ValueError`` (naming the field) for a NaN/inf entry or a wrong shape of either input.
         """
-        from sim.execute import execute_grasp
+        attempt = Attempt(self.model, self.data, self.driver, self.index, self.config,
+                          view=self.render_view if record else None)
+        ready = attempt.prepare(grasp, T_world_cam)
+        if isinstance(ready, AttemptResult):
+            return ready
+        snap = self.snapshot()
+        judge = OutcomeJudge.at_rest(self.data, self.index, self.active_slots(), self.driver,
+                                     self.config.success_height)
+        self._held = None  # a previous success never removed: it is dropped behind the base
+        verdict = attempt.move_in(ready)
+        if verdict is None and attempt.physics_ok():
+            self.set_noslip(True)
+            try:
+                verdict = attempt.grip_and_lift(ready, judge)
+            finally:
+                self.set_noslip(False)
+        if verdict is None or not attempt.physics_ok():
+            self.restore(snap)
+            return attempt.result(Verdict(Outcome.INVALID, "physics",
+                                          details={"warnings": float(attempt.monitor.new_warnings())}), ready)
+        attempt.timed("park", self.park, verdict.held_slot)
+        return attempt.result(verdict, ready)
 
-        return execute_grasp(self, grasp, T_world_cam, record)
+    def park(self, held_slot: int | None = None) -> None:
+        """Teleports the robot to its park pose out of view and settles the scene (up to 1 s).
+
+        ``held_slot``: the object in the hand, which keeps its pose relative to the hand and stays held
+        (:attr:`held_slot`); None opens the fingers fully.
+        """
+        drv, d = self.driver, self.data
+        if held_slot is None:
+            drv.set_fingers(DEFAULT_GRIPPER.max_opening / 2)
+        T_hand_obj = None
+        if held_slot is not None:
+            T_hand_obj = np.linalg.inv(self._hand_pose()) @ self.object_pose(held_slot)
+        drv.park()
+        mujoco.mj_kinematics(self.model, d)
+        if held_slot is not None:
+            self._write_pose(held_slot, self._hand_pose() @ T_hand_obj)
+        self._held = held_slot
+        mujoco.mj_forward(self.model, d)
+        self.settle(max_time=1.0)
+
+    def _hand_pose(self) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = self.data.xmat[self.driver.hand_body].reshape(3, 3)
+        T[:3, 3] = self.data.xpos[self.driver.hand_body]
+        return T
 
     def close(self) -> None:
         """Frees the renderer's GL resources (the simulator stays usable for physics)."""

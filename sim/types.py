@@ -86,7 +86,7 @@ class ObjectState:
 
 
 @dataclass(frozen=True)
-class AttemptOutcome:
+class AttemptResult:
     """What happened when one grasp was executed.
 
     Attributes:
@@ -101,6 +101,8 @@ class AttemptOutcome:
         flipped: the grasp was executed rotated 180° about its approach axis (gripper symmetry).
         lifted_slots: slots that rose >= success_height.
         details: extra measurements (finger opening after closing, contact forces, ...).
+        frames: third-person RGB frames (H, W, 3) uint8 of the attempt's motion, about 25 per simulated
+            second, when it was executed with ``record=True``; else empty.
     """
 
     outcome: Outcome
@@ -113,6 +115,7 @@ class AttemptOutcome:
     flipped: bool = False
     lifted_slots: tuple[int, ...] = ()
     details: dict[str, float] = field(default_factory=dict)
+    frames: tuple[np.ndarray, ...] = ()
 
     @property
     def success(self) -> bool:

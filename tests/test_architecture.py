@@ -57,7 +57,7 @@ def _layer_files():
 
 
 PROJECT = {_module_name(p): p for _, p in _layer_files()}
-IMPORTS = {name: {m for m in _imported_modules(p, typing_only=False) if m in PROJECT} for name, p in PROJECT.items()}
+IMPORTS = {name: {m for m in _imported_modules(p, typing_only=True) if m in PROJECT} for name, p in PROJECT.items()}
 
 
 @pytest.mark.parametrize("layer,path", list(_layer_files()), ids=lambda v: str(v).rsplit("/main/", 1)[-1])

@@ -56,7 +56,7 @@ def _drop(asset, R: np.ndarray) -> Simulator:
 def _watch(sim: Simulator, settle_s: float) -> tuple[float, float, float]:
     """Steps ``settle_s``, then ``WATCH_S`` more; returns (max com speed [m/s], lowest, highest low point [m])."""
     model, data = sim.model, sim.data
-    body = int(sim.obj_body[0])
+    body = int(sim.index.obj_body[0])
     sim.step(int(settle_s / model.opt.timestep))
     speeds, lows = [], []
     vel = np.zeros(6)

@@ -81,10 +81,10 @@ def test_robot_is_parked_out_of_view(scene):
     sim, _ = scene
     from sim.camera import FrameRenderer
 
-    r = FrameRenderer(sim.model, sim.is_robot_geom.astype(np.int32))
+    r = FrameRenderer(sim.model, sim.index.is_robot_geom.astype(np.int32))
     try:
         for cam in sim.config.cameras:
-            _, _, m = r.render(sim.data, sim.cam_ids[cam.name], cam.width, cam.height, False, False, True)
+            _, _, m = r.render(sim.data, sim.index.cam_ids[cam.name], cam.width, cam.height, False, False, True)
             assert (m > 0).sum() == 0
     finally:
         r.close()
@@ -138,3 +138,10 @@ def test_render_view_shows_robot(scene):
     sim, _ = scene
     img = sim.render_view(320, 240)
     assert img.shape == (240, 320, 3) and img.std() > 5
+
+
+def test_has_rendered_once_a_view_was_rendered(scene):
+    from sim.camera import has_rendered
+
+    scene[0].observe(rgb=False, depth=False)
+    assert has_rendered()  # a child forked from this process could not render (envs.base refuses to)

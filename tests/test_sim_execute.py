@@ -201,7 +201,7 @@ def test_record_returns_frames():
     sim = make_sim(BOX, "floating", hold_time=0.2)
     r = sim.execute(top_grasp(sim, 0, 0.05), sim.config.camera.T_world_cam, record=True)
     assert r.outcome is Outcome.SUCCESS
-    frames = sim.frames
+    frames = r.frames
     assert len(frames) > 20 and frames[0].shape == (360, 480, 3)
     assert not np.array_equal(frames[0], frames[-1])
 
@@ -210,7 +210,7 @@ def test_walls_contain_a_sliding_box_until_removed():
     def slide(walls_on):
         sim = Simulator([BOX], [resting_pose(BOX)], SimConfig(walls=(0.1, 0.1, 0.1, (0.0, 0.0))))
         sim.set_walls(walls_on)
-        sim.data.qvel[sim.obj_dadr[0]] = 1.5  # push along +x
+        sim.data.qvel[sim.index.obj_dadr[0]] = 1.5  # push along +x
         sim.step(400)
         return sim.object_pose(0)[0, 3]
 

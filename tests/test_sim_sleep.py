@@ -13,7 +13,7 @@ SMALL = box_asset((0.04, 0.04, 0.04), mass=0.1)
 
 
 def _asleep(sim: Simulator, slot: int) -> bool:
-    tree = sim.model.body_treeid[sim.obj_body[slot]]
+    tree = sim.model.body_treeid[sim.index.obj_body[slot]]
     return bool(sim.data.tree_asleep[tree] >= 0)
 
 

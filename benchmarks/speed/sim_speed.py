@@ -61,7 +61,7 @@ def bench_render(width: int, height: int, reps: int = 20) -> dict[str, float]:
     first = time.perf_counter() - t0
     out = {"first_observe": first}
     r = sim.renderer
-    cid = sim.cam_ids["main"]
+    cid = sim.index.cam_ids["main"]
     for name, flags in (("rgb", (True, False, False)), ("depth", (False, True, False)),
                         ("mask", (False, False, True)), ("depth+mask", (False, True, True)),
                         ("rgb+depth+mask", (True, True, True))):
