@@ -4,11 +4,15 @@ from __future__ import annotations
 
 import dataclasses
 import typing
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, TypeVar
+
+from graspfom.errors import ConfigError
 
 #: Spellings of a boolean override value (lower case).
 TRUE_WORDS = frozenset({"1", "true", "on", "yes"})
 FALSE_WORDS = frozenset({"0", "false", "off", "no"})
+
+ConfigT = TypeVar("ConfigT")
 
 
 def parse_overrides(items: Iterable[str]) -> dict[str, str]:
@@ -17,9 +21,23 @@ def parse_overrides(items: Iterable[str]) -> dict[str, str]:
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key.strip():
-            raise ValueError(f"override {item!r} must look like key=value")
+            raise ConfigError(f"override {item!r} must look like key=value")
         out[key.strip()] = value.strip()
     return out
+
+
+def parse_switch(name: str, value: str | bool) -> bool:
+    """An on/off override value (a bool, or one of :data:`TRUE_WORDS` / :data:`FALSE_WORDS`).
+
+    Raises:
+        ConfigError: "<name> must be on or off: expected one of [...], got <value>".
+    """
+    if isinstance(value, bool):
+        return value
+    text = str(value).strip().lower()
+    if text in TRUE_WORDS | FALSE_WORDS:
+        return text in TRUE_WORDS
+    raise ConfigError(f"{name} must be on or off: expected one of {sorted(TRUE_WORDS | FALSE_WORDS)}, got {value!r}")
 
 
 def _coerce(name: str, text: str, kind: Any) -> Any:
@@ -30,27 +48,23 @@ def _coerce(name: str, text: str, kind: Any) -> Any:
             return None
         return _coerce(name, text, args[0]) if args else text
     if kind is bool:
-        if text.lower() in TRUE_WORDS:
-            return True
-        if text.lower() in FALSE_WORDS:
-            return False
-        raise ValueError(f"override {name}={text!r}: expected one of {sorted(TRUE_WORDS | FALSE_WORDS)}")
+        return parse_switch(f"override {name}", text)
     if kind in (int, float, str):
         try:
             return kind(text)
         except ValueError:
-            raise ValueError(f"override {name}={text!r}: expected {kind.__name__}") from None
+            raise ConfigError(f"override {name}={text!r}: expected {kind.__name__}") from None
     if origin in (tuple, list):
         inner = typing.get_args(kind)[0] if typing.get_args(kind) else str
         return tuple(_coerce(name, t, inner) for t in text.split(",") if t)
     return text
 
 
-def apply_overrides(config: Any, overrides: Mapping[str, Any], aliases: Mapping[str, str] | None = None) -> Any:
+def apply_overrides(config: ConfigT, overrides: Mapping[str, Any], aliases: Mapping[str, str] | None = None) -> ConfigT:
     """A copy of dataclass ``config`` with string (or typed) overrides applied via ``dataclasses.replace``.
 
     ``aliases`` maps CLI names to field names (e.g. ``{"updater": "use_updater"}``). An unknown key
-    raises ``ValueError`` listing the valid ones.
+    raises ``ConfigError`` listing the valid ones.
     """
     aliases = dict(aliases or {})
     hints = typing.get_type_hints(type(config))
@@ -60,6 +74,6 @@ def apply_overrides(config: Any, overrides: Mapping[str, Any], aliases: Mapping[
         name = aliases.get(key, key)
         if name not in fields:
             valid = sorted(fields | set(aliases))
-            raise ValueError(f"unknown override {key!r} for {type(config).__name__}; valid: {valid}")
+            raise ConfigError(f"unknown override {key!r} for {type(config).__name__}; valid: {valid}")
         changes[name] = _coerce(key, value, hints[name]) if isinstance(value, str) else value
     return dataclasses.replace(config, **changes)

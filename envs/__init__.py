@@ -10,7 +10,8 @@ from envs.config import EnvConfig, config_from_kwargs, valid_kwargs
 from envs.graspnet_scene import GraspNetSceneConfig, GraspNetSceneEnv
 from envs.layouts import PackedParams, PileParams
 from envs.objects import convex_asset
-from envs.oracle import grasp_from_points, mask_grasp, oracle_grasp, oracle_target, top_down_grasp
+from envs.topdown_baseline import (grasp_from_points, highest_object_grasp, highest_object_slot, mask_grasp,
+                                   top_down_grasp)
 from envs.packed import PackedConfig, PackedEnv
 from envs.single import SingleConfig, SingleEnv
 from envs.wrappers import RecordAttemptVideo
@@ -33,8 +34,8 @@ __all__ = [
     "convex_asset",
     "grasp_from_points",
     "mask_grasp",
-    "oracle_grasp",
-    "oracle_target",
+    "highest_object_grasp",
+    "highest_object_slot",
     "top_down_grasp",
     "valid_kwargs",
 ]

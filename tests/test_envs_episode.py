@@ -1,4 +1,4 @@
-"""The declutter protocol end to end with the real sim: oracle clears, empty truncates, seeds, bad input."""
+"""The declutter protocol end to end with the real sim: the top-down baseline clears, empty truncates, seeds, bad input."""
 
 import gymnasium
 import numpy as np
@@ -8,7 +8,7 @@ from gymnasium.error import ResetNeeded
 
 from envs.episode import EpisodeTracker, Timings
 from envs.objects import convex_asset
-from envs.oracle import oracle_grasp, oracle_target
+from envs.topdown_baseline import highest_object_grasp, highest_object_slot
 from graspfom.grasp import GraspGroup, invert_transform, look_rotation, make_transform
 from graspfom.registration import register_envs
 
@@ -31,14 +31,14 @@ def clutter():
     env.close()
 
 
-def _oracle_episode(env, seed):
+def _top_down_episode(env, seed):
     obs, info = env.reset(seed=seed)
     assert info["episode"]["objects"] + info["episode"]["pruned"] == len(YCB)
     assert set(np.unique(obs["mask"])) <= {0, 1, 2, 3}
     outcomes, failed, done = [], [], False
     while not done:
-        target = oracle_target(env, info, failed)
-        obs, reward, terminated, truncated, info = env.step(oracle_grasp(env, info, failed))
+        target = highest_object_slot(env, info, failed)
+        obs, reward, terminated, truncated, info = env.step(highest_object_grasp(env, info, failed))
         outcomes.append(info["outcome"])
         assert reward == (1.0 if info["outcome"] == "success" else 0.0)
         if info["outcome"] == "success":
@@ -57,13 +57,13 @@ def _oracle_episode(env, seed):
     assert truncated == (not terminated and stats["consecutive_failures"] == 2)
     with pytest.raises(ResetNeeded):
         env.step(obs["T_world_cam"].ravel()[:17].astype(np.float64))
-    print(f"seed {seed} oracle outcomes:", outcomes, stats)
+    print(f"seed {seed} top-down baseline outcomes:", outcomes, stats)
     return stats
 
 
-def test_oracle_clears_part_of_the_pile(clutter):
-    # The first seeds whose oracle episode clears something (each episode also checks the protocol).
-    cleared = [_oracle_episode(clutter, seed)["cleared"] for seed in range(3)]
+def test_top_down_baseline_clears_part_of_the_pile(clutter):
+    # The first seeds whose top-down baseline episode clears something (each episode also checks the protocol).
+    cleared = [_top_down_episode(clutter, seed)["cleared"] for seed in range(3)]
     assert max(cleared) >= 1, cleared
 
 
@@ -124,7 +124,7 @@ def test_knocked_off_objects_are_counted_as_lost():
     sim = Simulator([box, box], poses, SimConfig(robot="floating"))
     tracker = EpisodeTracker([("box", None, box.com)] * 2, 0.30, 2, None)
     sim.settle(max_time=0.05)  # slot 1 is still up in the air: not lost yet ...
-    sim.data.qvel[sim.obj_dadr[1]:sim.obj_dadr[1] + 3] = [4.0, 0.0, 0.0]  # ... then flung off the table
+    sim.data.qvel[sim.index.obj_dadr[1]:sim.index.obj_dadr[1] + 3] = [4.0, 0.0, 0.0]  # ... then flung off the table
     sim.settle(max_time=1.5)
     assert tracker.record(sim, success=False, lifted_slot=None) == [1]
     stats = tracker.info(sim)["episode"]

@@ -8,7 +8,7 @@ import pytest
 import trimesh
 
 from envs.objects import convex_asset
-from envs.oracle import mask_grasp
+from envs.topdown_baseline import mask_grasp
 from graspfom.registration import register_envs
 
 KWARGS = {"num_objects": 2, "robot": "floating", "width": 96, "height": 54, "render_width": 64,

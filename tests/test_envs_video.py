@@ -6,7 +6,7 @@ import numpy as np
 import trimesh
 
 from envs.objects import convex_asset
-from envs.oracle import oracle_grasp
+from envs.topdown_baseline import highest_object_grasp
 from envs.wrappers import RecordAttemptVideo
 from graspfom.registration import register_envs
 
@@ -20,7 +20,7 @@ def test_record_attempt_video(tmp_path):
     _, info = env.reset(seed=0)
     attempts, done = 0, False
     while not done and attempts < 2:
-        _, _, terminated, truncated, info = env.step(oracle_grasp(env, info))
+        _, _, terminated, truncated, info = env.step(highest_object_grasp(env, info))
         attempts += 1
         done = terminated or truncated
     env.close()

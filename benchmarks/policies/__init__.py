@@ -1,56 +1,71 @@
-"""Policy registry: name → factory taking ``key=value`` overrides.
+"""Policy registry: name → factory taking ``key=value`` overrides and the env the policy will act in.
 
     make_policy("topdown", {"width_margin": "0.03"})
+    make_policy("graspfom", {"N_ref": "2", "approach_filter.max_tilt_deg": "40"}, env=env)
 
-Every policy follows :class:`graspfom.policy.Policy`. A name ``"package.module:function"`` plugs in a
-user's policy without registering it: ``function(overrides: dict, env=env) -> Policy`` (sweep workers
-import it, so the module must be importable there).
+Every policy follows :class:`graspfom.policy.Policy`. ``graspfom`` and ``antipodal`` pass their ranked
+list through the approach filter (:mod:`benchmarks.policies.approach_filter`; ``approach_filter=off`` and
+``approach_filter.<field>=...`` overrides), built with the env's ``SimConfig``. A name
+``"package.module:function"`` plugs in a user's policy without registering it:
+``function(overrides: dict, env=env) -> Policy`` (sweep workers import it, so the module must be
+importable there).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import importlib
 from typing import Any, Callable, Mapping
 
+import gymnasium as gym
+
 from benchmarks.overrides import apply_overrides
+from graspfom.policy import Policy
+from sim import SimConfig
+
+#: A policy factory: (overrides, env or None) → policy.
+PolicyFactory = Callable[[Mapping[str, Any], gym.Env | None], Policy]
 
 
-def _topdown(overrides: Mapping[str, Any]):
+def env_sim_config(env: gym.Env | None) -> SimConfig:
+    """The ``SimConfig`` the attempts of ``env`` use (``SimConfig()`` defaults without an env)."""
+    return SimConfig() if env is None else env.unwrapped.sim_config
+
+
+def _topdown(overrides: Mapping[str, Any], env: gym.Env | None) -> Policy:
     from benchmarks.policies.topdown import TopDownConfig, TopDownPolicy
 
     return TopDownPolicy(apply_overrides(TopDownConfig(), overrides))
 
 
-def _random(overrides: Mapping[str, Any]):
+def _random(overrides: Mapping[str, Any], env: gym.Env | None) -> Policy:
     from benchmarks.policies.random_policy import RandomConfig, RandomPolicy
 
     return RandomPolicy(apply_overrides(RandomConfig(), overrides))
 
 
-def _with_approach_filter(policy, enabled: bool):
-    from benchmarks.policies.approach import ApproachFiltered
+def _approach_filtered(build: Callable[[dict[str, Any]], Policy], overrides: Mapping[str, Any],
+                       env: gym.Env | None) -> Policy:
+    """``build(own overrides)`` wrapped in the approach filter unless ``approach_filter=off``."""
+    from benchmarks.policies.approach_filter import ApproachFilter, split_filter_overrides
 
-    return ApproachFiltered(policy) if enabled else policy
+    own, filter_config = split_filter_overrides(overrides)
+    policy = build(own)
+    return policy if filter_config is None else ApproachFilter(policy, filter_config, env_sim_config(env))
 
 
-def _antipodal(overrides: Mapping[str, Any]):
-    """AntipodalConfig fields, and ``sweep_filter=on|off`` (benchmarks.policies.approach; on by default)."""
+def _antipodal(overrides: Mapping[str, Any], env: gym.Env | None) -> Policy:
+    """AntipodalConfig fields and the approach filter's overrides."""
     from benchmarks.policies.antipodal import AntipodalConfig, AntipodalPolicy
-    from benchmarks.policies.approach import split_filter_override
 
-    overrides, sweep = split_filter_override(overrides)
-    return _with_approach_filter(AntipodalPolicy(apply_overrides(AntipodalConfig(), overrides)), sweep)
+    return _approach_filtered(lambda own: AntipodalPolicy(apply_overrides(AntipodalConfig(), own)), overrides, env)
 
 
-def _graspfom(overrides: Mapping[str, Any]):
-    """Policy fields (``checkpoint``, ``meshes``, ...), model fields (``N_ref=2``, ``updater=off``, ...) and
-    ``sweep_filter=on|off`` (benchmarks.policies.approach; on by default)."""
-    import dataclasses
-
-    from benchmarks.policies.approach import split_filter_override
+def _graspfom_policy(overrides: Mapping[str, Any]) -> Policy:
+    """Policy fields (``checkpoint``, ``meshes``, ...) and model fields (``N_ref=2``, ``updater=off``, ...)."""
     from graspfom.model import ModelConfig
     from graspfom.policy import MODEL_ALIASES, GraspFoMPolicy, GraspFoMPolicyConfig
 
-    overrides, sweep = split_filter_override(overrides)
     policy_fields = {f.name for f in dataclasses.fields(GraspFoMPolicyConfig)} - {"model"}
     config = apply_overrides(GraspFoMPolicyConfig(), {k: v for k, v in overrides.items() if k in policy_fields})
     model_overrides = {k: v for k, v in overrides.items() if k not in policy_fields}
@@ -58,34 +73,36 @@ def _graspfom(overrides: Mapping[str, Any]):
         typed = apply_overrides(ModelConfig(), model_overrides, aliases=MODEL_ALIASES)
         names = [MODEL_ALIASES.get(k, k) for k in model_overrides]
         config = dataclasses.replace(config, model={n: getattr(typed, n) for n in names})
-    return _with_approach_filter(GraspFoMPolicy(config), sweep)
+    return GraspFoMPolicy(config)
 
 
-def _oracle(overrides: Mapping[str, Any], env: Any = None):
+def _graspfom(overrides: Mapping[str, Any], env: gym.Env | None) -> Policy:
+    """The GraspFoM model's overrides and the approach filter's."""
+    return _approach_filtered(_graspfom_policy, overrides, env)
+
+
+def _oracle(overrides: Mapping[str, Any], env: gym.Env | None) -> Policy:
     from benchmarks.policies.oracle import OracleConfig, OraclePolicy
 
     return OraclePolicy(env, apply_overrides(OracleConfig(), overrides))
 
 
-POLICIES: dict[str, Callable[[Mapping[str, Any]], Any]] = {
+POLICIES: dict[str, PolicyFactory] = {
     "topdown": _topdown,
     "random": _random,
     "antipodal": _antipodal,
     "graspfom": _graspfom,
     "oracle": _oracle,
 }
-#: Policies that read ground truth from the env (they get ``env=``).
-NEEDS_ENV = frozenset({"oracle"})
 
 
-def make_policy(name: str, overrides: Mapping[str, Any] | None = None, env: Any = None):
+def make_policy(name: str, overrides: Mapping[str, Any] | None = None, env: gym.Env | None = None) -> Policy:
     """Builds the policy ``name``; an unknown name raises ``ValueError`` listing the registered ones.
 
-    ``env`` is passed to ground-truth policies (:data:`NEEDS_ENV`) and ignored by the others.
+    ``env`` (wrapped or not) is the env the policy will act in: the oracle reads its ground truth, the
+    approach filter its ``SimConfig``; without it the filter assumes ``SimConfig()`` defaults.
     """
     if ":" in name:  # a user's own factory, "package.module:function"
-        import importlib
-
         module, _, attr = name.partition(":")
         try:
             factory = getattr(importlib.import_module(module), attr)
@@ -94,6 +111,4 @@ def make_policy(name: str, overrides: Mapping[str, Any] | None = None, env: Any 
         return factory(dict(overrides or {}), env=env)
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)} or 'module:factory'")
-    if name in NEEDS_ENV:
-        return POLICIES[name](dict(overrides or {}), env=env)
-    return POLICIES[name](dict(overrides or {}))
+    return POLICIES[name](dict(overrides or {}), env)

@@ -5,22 +5,24 @@ never the image: for each object still in the scene it takes the GraspNet-style 
 ``assets.sdf.object_grasp_labels`` (force-closure μ ≤ ``max_mu``, no self-collision), moves them to the
 true pose, keeps grasps whose approach is within ``max_tilt`` of straight down (what the arm and the
 overhead camera reach), tests the ``candidates`` best of them for collisions of the *physical* hand
-along its whole approach (:func:`graspfom.grasp.sweep.hand_sweep_hits`) against every object and the table, and ranks the
+along its whole approach (:func:`graspfom.grasp.approach_check.approach_collides`, with the opening margin
+and approach distance of the env's own ``SimConfig``) against every object and the table, and ranks the
 survivors by label score (1.1 − μ) plus ``tilt_weight`` · cos(tilt).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Mapping
 
+import gymnasium as gym
 import numpy as np
 
-from benchmarks.policies.approach import MAX_APPROACH_TILT_DEG
+from assets.types import ObjectAsset
+from benchmarks.policies.approach_filter import MAX_APPROACH_TILT_DEG
 from graspfom.grasp import GraspGroup, invert_transform, transform_points
-from sim import SimConfig
 from graspfom.grasp.annotate import labels_to_grasps
-from graspfom.grasp.sweep import hand_sweep_hits
+from graspfom.grasp.approach_check import approach_collides
 from graspfom.observation import camera_pose
 from graspfom.policy import PolicyOutput
 
@@ -54,19 +56,19 @@ def _table_points(centre: np.ndarray, spacing: float, half: float = 0.3) -> np.n
 class OraclePolicy:
     name = "oracle"
 
-    def __init__(self, env: Any, config: OracleConfig | None = None) -> None:
+    def __init__(self, env: gym.Env | None, config: OracleConfig | None = None) -> None:
         if env is None:
             raise ValueError("the oracle policy reads ground truth and needs the env: make_policy('oracle', env=env)")
         self.env = env.unwrapped
         self.config = config or OracleConfig()
-        self._sim = SimConfig()  # the execution margins the hand will use
+        self.sim_config = self.env.sim_config  # the execution margins the hand will use
         self._labels: dict[str, GraspGroup] = {}
         self._surface: dict[str, np.ndarray] = {}
 
     def reset(self, rng: np.random.Generator) -> None:
         self._rng = rng
 
-    def _object_data(self, asset) -> tuple[GraspGroup, np.ndarray]:
+    def _object_data(self, asset: ObjectAsset) -> tuple[GraspGroup, np.ndarray]:
         if asset.name not in self._labels:
             from assets.sdf import object_grasp_labels, surface_samples
 
@@ -100,7 +102,7 @@ class OraclePolicy:
             near = np.concatenate(list(clouds.values()) + [table])
             centre = s.T_world_obj[:3, 3]
             near = near[np.linalg.norm(near[:, :2] - centre[:2], axis=1) < 0.25]
-            collides = hand_sweep_hits(near, top, self._sim.width_margin, self._sim.pregrasp_distance)
+            collides = approach_collides(near, top, self.sim_config.width_margin, self.sim_config.pregrasp_distance)
             free = top[~collides]
             if len(free) == 0:
                 reasons[s.slot + 1] = "every top grasp's approach collides with the scene"

@@ -2,7 +2,7 @@
 
     python -m benchmarks.speed.env_speed [--episodes 4] [--num-objects 5] [--robot panda] [--width 640 --height 360]
 
-The policy is :func:`envs.oracle.mask_grasp` (top-down grasp of the highest visible object from depth
+The policy is :func:`envs.topdown_baseline.mask_grasp` (top-down grasp of the highest visible object from depth
 and mask; it needs nothing but the observation, so it runs in vector envs). Prints the episode rate
 of each mode and, for the single env, the share of wall time spent in physics (layout settling,
 attempt stepping, settling after it), scene building, rendering (observations), IK and the policy.
@@ -23,7 +23,7 @@ import gymnasium  # noqa: E402
 import numpy as np  # noqa: E402
 
 import graspfom  # noqa: E402,F401  (registers the ids)
-from envs.oracle import mask_grasp  # noqa: E402
+from envs.topdown_baseline import mask_grasp  # noqa: E402
 from graspfom.registration import register_envs  # noqa: E402
 
 ENV_ID = "GraspFoM-Clutter-v0"

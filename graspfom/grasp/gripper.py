@@ -54,5 +54,5 @@ class GripperGeometry:
 #: The project's gripper. Physics (``sim``) and offline AP (``benchmarks.metrics``) both read this.
 DEFAULT_GRIPPER = GripperGeometry()
 #: The wrist cylinder between the arm's flange and the palm: radius and length along the approach [m]
-#: (the simulator builds it; :func:`graspfom.grasp.sweep.hand_sweep_hits` tests it).
+#: (the simulator builds it; :func:`graspfom.grasp.approach_check.approach_collides` tests it).
 WRIST_RADIUS, WRIST_LENGTH = 0.035, 0.05

@@ -1,14 +1,17 @@
-"""A ground-truth baseline: a top-down grasp across the narrow side of the highest object on the table.
+"""The top-down baseline: a vertical grasp across the narrow side of the highest object.
 
-It reads ``info["objects"]`` (true poses) and the scene's assets, so it needs no perception. It is a
-sanity baseline for the protocol and the speed benchmark, not a strong grasp planner: it ignores
-neighbours and tilts.
+:func:`highest_object_grasp` reads ``info["objects"]`` (true poses) and the scene's assets, so it needs
+no perception; :func:`mask_grasp` does the same from an observation's depth and mask. Sanity baselines
+for the protocol and the speed benchmark, not grasp planners: they ignore neighbours and tilts. (The
+benchmark's ground-truth ceiling is the ``oracle`` policy of :mod:`benchmarks.policies.oracle`.)
 """
 
 from __future__ import annotations
 
-from collections.abc import Collection
+from collections.abc import Collection, Mapping
 from typing import Any
+
+import gymnasium as gym
 
 import numpy as np
 
@@ -57,7 +60,7 @@ def top_down_grasp(asset: ObjectAsset, T_world_obj: np.ndarray, T_world_cam: np.
     return grasp_from_points(transform_points(T_world_obj, collision_vertices(asset)), T_world_cam, **kwargs)
 
 
-def oracle_target(env: Any, info: dict, exclude: Collection[int] = ()) -> int:
+def highest_object_slot(env: gym.Env, info: Mapping[str, Any], exclude: Collection[int] = ()) -> int:
     """Slot of the highest object still on the table, skipping ``exclude`` while others remain.
 
     Raises:
@@ -69,23 +72,23 @@ def oracle_target(env: Any, info: dict, exclude: Collection[int] = ()) -> int:
         for slot, obj in info["objects"].items() if obj["on_table"]
     }
     if not tops:
-        raise ValueError("oracle_grasp: no object is left on the table")
+        raise ValueError("highest_object_slot: no object is left on the table")
     preferred = {k: v for k, v in tops.items() if k not in set(exclude)} or tops
     return max(preferred, key=preferred.get)
 
 
-def oracle_grasp(env: Any, info: dict, exclude: Collection[int] = ()) -> np.ndarray:
-    """The top-down grasp of :func:`oracle_target`'s object (``env`` may be wrapped).
+def highest_object_grasp(env: gym.Env, info: Mapping[str, Any], exclude: Collection[int] = ()) -> np.ndarray:
+    """The top-down grasp of :func:`highest_object_slot`'s object (``env`` may be wrapped).
 
     Pass the slots whose grasps already failed as ``exclude`` to try another object next (the
     grasp of an unchanged scene is the same grasp again).
     """
     base = env.unwrapped
-    slot = oracle_target(env, info, exclude)
+    slot = highest_object_slot(env, info, exclude)
     return top_down_grasp(base.scene_assets[slot], info["objects"][slot]["T_world_obj"], base.T_world_cam)
 
 
-def mask_grasp(obs: dict, min_pixels: int = 30) -> np.ndarray:
+def mask_grasp(obs: Mapping[str, np.ndarray], min_pixels: int = 30) -> np.ndarray:
     """A perception baseline from one observation: top-down grasp of the highest visible object.
 
     Back-projects the depth pixels of each mask id into the world (``intrinsics``, ``T_world_cam``)

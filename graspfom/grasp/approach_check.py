@@ -4,7 +4,8 @@ The hand the simulator builds from :data:`graspfom.grasp.DEFAULT_GRIPPER`: two b
 behind them (as wide as the fully open hand) and the wrist cylinder behind the palm
 (:data:`~graspfom.grasp.gripper.WRIST_RADIUS`, tested as its bounding box). The attempt opens the fingers
 to the grasp width plus a margin and moves in along the approach axis x from ``pregrasp`` metres back,
-so every part is swept over x ∈ [−pregrasp, 0] of travel.
+so every part passes over x ∈ [−pregrasp, 0] of travel: the test is against the volume the hand covers
+on its way in.
 """
 
 from __future__ import annotations
@@ -16,9 +17,10 @@ from graspfom.grasp.group import GraspGroup
 from graspfom.grasp.gripper import DEFAULT_GRIPPER, WRIST_LENGTH, WRIST_RADIUS, GripperGeometry
 
 
-def hand_sweep_hits(points: npt.ArrayLike, grasps: GraspGroup, open_margin: float, pregrasp: float,
-                    gripper: GripperGeometry = DEFAULT_GRIPPER, min_points: int = 1, chunk: int = 64) -> np.ndarray:
-    """(N,) bool: at least ``min_points`` of ``points`` (same frame as ``grasps``) lie in the swept hand.
+def approach_collides(points: npt.ArrayLike, grasps: GraspGroup, open_margin: float, pregrasp: float,
+                      gripper: GripperGeometry = DEFAULT_GRIPPER, min_points: int = 1, chunk: int = 64) -> np.ndarray:
+    """(N,) bool: at least ``min_points`` of ``points`` (same frame as ``grasps``) lie in the volume the hand
+    covers on its approach.
 
     Grasp frame: x approach, y closing, fingertips at x = depth (where the simulator places them);
     the fingers are open to min(width + ``open_margin``, max_opening).
