@@ -11,10 +11,13 @@ episodes; ``info["episode"]`` gives the per-episode numbers to sum).
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
+
+from sim import ObjectState, Simulator
 
 #: How far beyond the workspace square an object centre may go before it counts as lost [m].
 WORKSPACE_MARGIN = 0.05
@@ -32,7 +35,7 @@ class EpisodeTracker:
         max_attempts: attempts that truncate it (None: no cap).
     """
 
-    def __init__(self, objects: Sequence[tuple[str, int | None]], workspace_size: float,
+    def __init__(self, objects: Sequence[tuple[str, int | None, npt.ArrayLike]], workspace_size: float,
                  max_consecutive_failures: int, max_attempts: int | None) -> None:
         self._objects = [(name, gid) for name, gid, _ in objects]
         self._com = [np.asarray(com, dtype=np.float64) for _, _, com in objects]
@@ -48,7 +51,7 @@ class EpisodeTracker:
         self.outcomes: list[bool] = []
 
     # ------------------------------------------------------------------ state changes
-    def _is_out(self, state: Any) -> bool:
+    def _is_out(self, state: ObjectState) -> bool:
         """Centre of mass outside the workspace (+ margin), below the table top, or up in the air."""
         T = np.asarray(state.T_world_obj)
         c = T[:3, :3] @ self._com[state.slot] + T[:3, 3]
@@ -57,7 +60,7 @@ class EpisodeTracker:
             or state.height_above_table > self._ceiling
         )
 
-    def _sweep(self, sim: Any, new_status: str) -> list[int]:
+    def _remove_out_of_bounds(self, sim: Simulator, new_status: str) -> list[int]:
         gone = []
         for state in sim.object_states():
             if self._status[state.slot] == "on_table" and not state.removed and self._is_out(state):
@@ -66,11 +69,11 @@ class EpisodeTracker:
                 gone.append(int(state.slot))
         return gone
 
-    def prune(self, sim: Any) -> list[int]:
+    def prune(self, sim: Simulator) -> list[int]:
         """Removes objects that settled outside the workspace at reset; returns their slots."""
-        return self._sweep(sim, "pruned")
+        return self._remove_out_of_bounds(sim, "pruned")
 
-    def record(self, sim: Any, success: bool, lifted_slot: int | None) -> list[int]:
+    def record(self, sim: Simulator, success: bool, lifted_slot: int | None) -> list[int]:
         """Books one attempt (after the lifted object was removed and the scene settled).
 
         Returns the slots lost during this attempt.
@@ -84,7 +87,7 @@ class EpisodeTracker:
                 self._status[lifted_slot] = "cleared"
         else:
             self.consecutive_failures += 1
-        return self._sweep(sim, "lost")
+        return self._remove_out_of_bounds(sim, "lost")
 
     # ------------------------------------------------------------------ rules
     @property
@@ -108,8 +111,19 @@ class EpisodeTracker:
     def done(self) -> bool:
         return self.terminated or self.truncated
 
+    @property
+    def end_reason(self) -> str:
+        """Why the episode ended (``"table cleared"``, ``"2 consecutive failures"``, ``"5 attempts"``), or ""."""
+        if self.terminated:
+            return "table cleared"
+        if not self.truncated:
+            return ""
+        if self.consecutive_failures >= self._max_failures:
+            return f"{self.consecutive_failures} consecutive failures"
+        return f"{self.attempts} attempts"
+
     # ------------------------------------------------------------------ reporting
-    def episode_stats(self) -> dict[str, float | int]:
+    def episode_stats(self) -> dict[str, float | int | str]:
         objects = len(self._status) - self._status.count("pruned")
         cleared = self._status.count("cleared")
         return {
@@ -124,9 +138,10 @@ class EpisodeTracker:
             "remaining": self.remaining,
             "declutter_rate": cleared / objects if objects else 0.0,
             "success_rate": self.successes / self.attempts if self.attempts else 0.0,
+            "end_reason": self.end_reason,
         }
 
-    def info(self, sim: Any) -> dict[str, Any]:
+    def info(self, sim: Simulator) -> dict[str, Any]:
         """``objects`` (slot → ground truth) and ``episode`` (the counters), as fresh objects."""
         objects = {}
         for state in sim.object_states():
@@ -159,7 +174,7 @@ class Timings(Mapping):
     def __getitem__(self, key: str) -> float:
         return self._seconds[key]
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[str]:
         return iter(self._seconds)
 
     def __len__(self) -> int:

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 import graspfom  # noqa: F401
-from benchmarks.run.episode import EpisodeKey, run_episode
+from benchmarks.run.episode import run_episode
+from benchmarks.run.rows import EpisodeKey
 from benchmarks.run.offline import make_metrics_fn
 from benchmarks.policies import make_policy
 from graspfom.meshes import PredictedMesh
@@ -56,5 +57,5 @@ def test_sweep_rows_carry_ap_and_recon(tiny_checkpoint):
                           EpisodeKey("GraspFoM-Clutter-v0", "graspfom", "t", 0, 1), make_metrics_fn(env))
     finally:
         env.close()
-    row = res.attempts[0]
+    row = res.attempts[0].metrics
     assert 0.0 <= row["ap"] <= 1.0 and row["cd_mm"] > 0 and 0 <= row["f1"] <= 100 and 0 <= row["nc"] <= 100

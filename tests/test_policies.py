@@ -6,7 +6,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 import graspfom  # noqa: F401
-from benchmarks.run.episode import EpisodeKey, run_episode
+from benchmarks.run.episode import run_episode
+from benchmarks.run.rows import EpisodeKey
 from benchmarks.policies import POLICIES, make_policy
 from graspfom.grasp import orthonormality_error
 from graspfom.observation import object_clouds
@@ -48,9 +49,9 @@ def test_two_closed_loop_episodes(env, name):
     outcomes = []
     for episode in range(2):
         res = run_episode(env, policy, EpisodeKey("GraspFoM-Clutter-v0", name, "test", 5, episode))
-        assert res.episode["attempts"] == len(res.attempts) >= 1
-        assert res.episode["successes"] <= res.episode["objects"]
-        outcomes += [r["outcome"] for r in res.attempts]
+        assert res.episode.attempts == len(res.attempts) >= 1
+        assert res.episode.successes <= res.episode.objects
+        outcomes += [r.outcome for r in res.attempts]
     assert set(outcomes) <= {"success", "multiple", "empty", "slipped", "collision", "unreachable", "invalid"}
 
 
@@ -73,8 +74,8 @@ def test_oracle_reads_ground_truth_and_clears_objects():
             make_policy("oracle")
         policy = make_policy("oracle", env=env)
         res = run_episode(env, policy, EpisodeKey("GraspFoM-Clutter-v0", "oracle", "t", 0, 1))
-        assert res.episode["successes"] >= 1, [(r["outcome"], r["reason"]) for r in res.attempts]
-        assert all(r["graspnet_id"] is not None for r in res.attempts if r["outcome"] == "success")
+        assert res.episode.successes >= 1, [(r.outcome, r.reason) for r in res.attempts]
+        assert all(r.graspnet_id is not None for r in res.attempts if r.outcome == "success")
     finally:
         env.close()
 

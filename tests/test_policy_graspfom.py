@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import graspfom  # noqa: F401
-from benchmarks.run.episode import EpisodeKey, run_episode
+from benchmarks.run.episode import run_episode
+from benchmarks.run.rows import EpisodeKey
 from benchmarks.policies import make_policy
 from graspfom.grasp import orthonormality_error
 
@@ -49,7 +50,7 @@ def test_same_stream_same_grasps(tiny_checkpoint, env):
 def test_closed_loop_episode(tiny_checkpoint, env):
     policy = make_policy("graspfom", {"checkpoint": tiny_checkpoint, "meshes": "off"})
     res = run_episode(env, policy, EpisodeKey("GraspFoM-Clutter-v0", "graspfom", "t", 0, 0))
-    assert res.episode["attempts"] == len(res.attempts) >= 1
+    assert res.episode.attempts == len(res.attempts) >= 1
 
 
 def test_training_time_fields_and_missing_checkpoint_are_explained(tiny_checkpoint, tmp_path):

@@ -38,7 +38,7 @@ def test_uncommitted_attempts_and_torn_lines_are_dropped(tmp_path):
         f.write('{"env_id"')
     resumed = RunStore(tmp_path, {"a": 1})
     assert resumed.done == {(0, 0)}
-    assert [(a["episode"], a["attempt"]) for a in resumed.attempts()] == [(0, 0)]
+    assert [(a.key.episode, a.attempt) for a in resumed.attempts()] == [(0, 0)]
     assert len(resumed.episodes()) == 1
     resumed.commit_episode([_attempt(0, 1, 0)], _episode(0, 1, 1))
     assert len(RunStore(tmp_path, {"a": 1}).attempts()) == 2

@@ -6,7 +6,7 @@ import dataclasses
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import matplotlib
 
@@ -15,6 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from benchmarks.run.records import read_jsonl  # noqa: E402
+from benchmarks.run.rows import AttemptRow, EpisodeRow, attempt_rows, episode_rows  # noqa: E402
 from benchmarks.analysis.summary import memory_trend, summarize  # noqa: E402
 
 OUTCOME_ORDER = ("success", "multiple", "empty", "slipped", "collision", "unreachable", "invalid")
@@ -39,9 +40,9 @@ class LoadedRun:
     (the sweep's config as stored in ``config.json``)."""
 
     label: str
-    attempts: list[dict]
-    episodes: list[dict]
-    config: dict
+    attempts: list[AttemptRow]
+    episodes: list[EpisodeRow]
+    config: dict[str, Any]
 
 
 def load_runs(paths: Sequence[str | Path]) -> list[LoadedRun]:
@@ -56,7 +57,8 @@ def load_run(path: str | Path) -> LoadedRun:
     if not cfg_path.exists():
         raise FileNotFoundError(f"{path} is not a run folder (no config.json); run `graspfom-bench sweep` first")
     cfg = json.loads(cfg_path.read_text())["config"]
-    return LoadedRun(path.name, read_jsonl(path / "attempts.jsonl"), read_jsonl(path / "episodes.jsonl"), cfg)
+    return LoadedRun(path.name, attempt_rows(read_jsonl(path / "attempts.jsonl")),
+                     episode_rows(read_jsonl(path / "episodes.jsonl")), cfg)
 
 
 def _fmt_iv(iv: dict | None, scale: float = 100.0, digits: int = 1) -> str:
@@ -116,7 +118,7 @@ def _plot_ap_vs_success(labels, runs, path: Path) -> bool:
     fig, ax = plt.subplots(figsize=(5, 3.5))
     any_points = False
     for label, attempts in zip(labels, runs):
-        pts = [(r["ap"], float(r["outcome"] == "success")) for r in attempts if r.get("ap") is not None]
+        pts = [(r.metrics["ap"], float(r.success)) for r in attempts if r.metrics.get("ap") is not None]
         if pts:
             any_points = True
             ap, ok = np.array(pts).T

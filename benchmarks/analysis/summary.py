@@ -10,25 +10,28 @@ Definitions (VGN/GIGA, pooled over all episodes of a run):
 from __future__ import annotations
 
 from collections import Counter
-from typing import Iterable, Mapping
+from typing import Any, Iterable, Mapping
 
 import numpy as np
 
 from benchmarks.analysis.stats import bootstrap_mean_interval, paired_bootstrap_difference, wilson_interval
+from benchmarks.run.rows import METRIC_KEYS, AttemptRow, EpisodeRow, attempt_rows, episode_rows
 
-METRIC_COLUMNS = ("ap", "ap08", "ap04", "cd_mm", "f1", "nc")
+#: Rows as read from a run folder, or already typed.
+AttemptRows = Iterable[AttemptRow | Mapping[str, Any]]
+EpisodeRows = Iterable[EpisodeRow | Mapping[str, Any]]
 
 
-def _rows_by_episode(rows: Iterable[Mapping]) -> dict[tuple[int, int], list[Mapping]]:
-    out: dict[tuple[int, int], list[Mapping]] = {}
+def _rows_by_episode(rows: list[AttemptRow]) -> dict[tuple[int, int], list[AttemptRow]]:
+    out: dict[tuple[int, int], list[AttemptRow]] = {}
     for r in rows:
-        out.setdefault((int(r["seed"]), int(r["episode"])), []).append(r)
+        out.setdefault((r.key.seed, r.key.episode), []).append(r)
     for v in out.values():
-        v.sort(key=lambda r: int(r.get("attempt", 0)))
+        v.sort(key=lambda r: r.attempt)
     return out
 
 
-def memory_trend(episodes: Iterable[Mapping]) -> list[dict]:
+def memory_trend(episodes: EpisodeRows) -> list[dict[str, float]]:
     """Resident memory of each worker process over a run, from the episode rows' ``host_*`` fields.
 
     One dict per ``host_pid`` (rows in the order they were written): ``episodes``, ``first_mb``,
@@ -39,9 +42,10 @@ def memory_trend(episodes: Iterable[Mapping]) -> list[dict]:
     processes; each pid is its own line. Rows without ``host_rss_mb`` (older runs) are ignored.
     """
     by_pid: dict[int, list[float]] = {}
-    for e in episodes:
-        if e.get("host_rss_mb") is not None and e.get("host_pid") is not None:
-            by_pid.setdefault(int(e["host_pid"]), []).append(float(e["host_rss_mb"]))
+    for e in episodes:  # only the machine facts are read: rows of any age, even partial ones, will do
+        pid, rss = (e.host_pid, e.host_rss_mb) if isinstance(e, EpisodeRow) else (e.get("host_pid"), e.get("host_rss_mb"))
+        if rss is not None and pid is not None:
+            by_pid.setdefault(int(pid), []).append(float(rss))
     out = []
     for pid, rss in by_pid.items():
         tail = np.asarray(rss[len(rss) // 2:])
@@ -51,55 +55,53 @@ def memory_trend(episodes: Iterable[Mapping]) -> list[dict]:
     return out
 
 
-def summarize(attempts: list[Mapping], episodes: list[Mapping], rng: np.random.Generator) -> dict:
+def summarize(attempts: AttemptRows, episodes: EpisodeRows, rng: np.random.Generator) -> dict[str, Any]:
     """The summary dict of one run (what ``summary.json`` holds)."""
+    attempts, episodes = attempt_rows(attempts), episode_rows(episodes)
     n_att = len(attempts)
-    n_succ = sum(r["outcome"] == "success" for r in attempts)
-    objects = sum(int(e["objects"]) for e in episodes)
-    cleared = sum(int(e["cleared"]) for e in episodes)
-    summary: dict = {
+    n_succ = sum(r.success for r in attempts)
+    objects = sum(e.objects for e in episodes)
+    cleared = sum(e.cleared for e in episodes)
+    summary: dict[str, Any] = {
         "episodes": len(episodes),
         "attempts": n_att,
         "successes": n_succ,
-        "episodes_failed": sum(bool(e.get("error")) for e in episodes),
+        "episodes_failed": sum(bool(e.error) for e in episodes),
         "grasp_success_rate": wilson_interval(n_succ, n_att).as_dict(),
         "declutter_rate": wilson_interval(cleared, objects).as_dict(),
-        "attempts_per_episode": bootstrap_mean_interval([e["attempts"] for e in episodes], rng).as_dict(),
-        "outcomes": dict(sorted(Counter(r["outcome"] for r in attempts).items())),
-        "lost_objects": sum(int(e.get("lost", 0)) for e in episodes),
+        "attempts_per_episode": bootstrap_mean_interval([e.attempts for e in episodes], rng).as_dict(),
+        "outcomes": dict(sorted(Counter(r.outcome for r in attempts).items())),
+        "lost_objects": sum(e.lost for e in episodes),
     }
-    firsts = [rows[0]["outcome"] == "success" for rows in _rows_by_episode(attempts).values() if rows]
+    firsts = [rows[0].success for rows in _rows_by_episode(attempts).values() if rows]
     summary["first_grasp_success"] = wilson_interval(sum(firsts), len(firsts)).as_dict()
-    for col in METRIC_COLUMNS:
-        vals = [r[col] for r in attempts if r.get(col) is not None]
+    for col in METRIC_KEYS:
+        vals = [r.metrics[col] for r in attempts if r.metrics.get(col) is not None]
         if vals:
             summary[col] = bootstrap_mean_interval(vals, rng).as_dict()
-    timing_cols = sorted({k for r in attempts for k in r if k.startswith("t_")})
-    summary["time_s"] = {k: float(np.mean([r[k] for r in attempts if k in r])) for k in timing_cols}
+    stages = sorted({k for r in attempts for k in r.timings})
+    summary["time_s"] = {f"t_{k}": float(np.mean([r.timings[k] for r in attempts if k in r.timings]))
+                         for k in stages}
     return summary
 
 
-def compare_runs(a_attempts: list[Mapping], a_episodes: list[Mapping], b_attempts: list[Mapping],
-                 b_episodes: list[Mapping], rng: np.random.Generator) -> dict:
+def compare_runs(a_attempts: AttemptRows, a_episodes: EpisodeRows, b_attempts: AttemptRows,
+                 b_episodes: EpisodeRows, rng: np.random.Generator) -> dict[str, Any]:
     """Paired comparison of run A against run B over the episodes both ran.
 
     Returns first-grasp success (McNemar exact + paired bootstrap of the difference) and the paired
     bootstrap of the per-episode cleared fraction.
     """
-    a_first = {k: v[0]["outcome"] == "success" for k, v in _rows_by_episode(a_attempts).items() if v}
-    b_first = {k: v[0]["outcome"] == "success" for k, v in _rows_by_episode(b_attempts).items() if v}
-    a_ep = {(int(e["seed"]), int(e["episode"])): e for e in a_episodes}
-    b_ep = {(int(e["seed"]), int(e["episode"])): e for e in b_episodes}
+    a_first = {k: v[0].success for k, v in _rows_by_episode(attempt_rows(a_attempts)).items() if v}
+    b_first = {k: v[0].success for k, v in _rows_by_episode(attempt_rows(b_attempts)).items() if v}
+    a_ep = {(e.key.seed, e.key.episode): e for e in episode_rows(a_episodes)}
+    b_ep = {(e.key.seed, e.key.episode): e for e in episode_rows(b_episodes)}
     shared = sorted(set(a_ep) & set(b_ep))
     first_a = np.array([float(a_first.get(k, False)) for k in shared])
     first_b = np.array([float(b_first.get(k, False)) for k in shared])
     first = paired_bootstrap_difference(first_a, first_b, rng)
-
-    def cleared_fraction(e: Mapping) -> float:
-        return int(e["cleared"]) / max(int(e["objects"]), 1)
-
-    da = np.array([cleared_fraction(a_ep[k]) for k in shared])
-    db = np.array([cleared_fraction(b_ep[k]) for k in shared])
+    da = np.array([a_ep[k].cleared_fraction for k in shared])
+    db = np.array([b_ep[k].cleared_fraction for k in shared])
     dr = bootstrap_mean_interval(da - db, rng, resamples=5000).as_dict()
     return {
         "paired_episodes": len(shared),

@@ -8,9 +8,10 @@ from pathlib import Path
 import gymnasium
 
 import graspfom  # noqa: F401  (registers the env ids)
-from benchmarks.run.episode import EpisodeKey, run_episode
 from benchmarks.policies import make_policy
+from benchmarks.run.episode import run_episode
 from benchmarks.run.records import read_jsonl
+from benchmarks.run.rows import EpisodeKey, attempt_rows
 from envs.wrappers import RecordAttemptVideo
 
 
@@ -24,16 +25,16 @@ def record_run_videos(run_dir: str | Path, out: str | Path, episodes: int) -> li
     stored = json.loads((run_dir / "config.json").read_text())
     cfg, config_hash = stored["config"], stored["config_hash"]
     logged: dict[int, list[str]] = {}
-    for row in read_jsonl(run_dir / "attempts.jsonl"):
-        logged.setdefault(int(row["episode"]), []).append(row["outcome"])
+    for row in attempt_rows(read_jsonl(run_dir / "attempts.jsonl")):
+        logged.setdefault(row.key.episode, []).append(row.outcome)
     env = RecordAttemptVideo(gymnasium.make(cfg["env_id"], render_mode="rgb_array_list", **cfg["env_kwargs"]),
                              Path(out), name_prefix=run_dir.name)
     policy = make_policy(cfg["policy"], cfg["policy_overrides"], env=env)
     try:
         for k in range(min(episodes, int(cfg["episodes"]))):
             env.episode_id = k - 1  # files are named after the sweep's episode index
-            res = run_episode(env, policy, EpisodeKey(cfg["env_id"], cfg["policy"], config_hash, cfg["seed"], k))
-            replayed = [r["outcome"] for r in res.attempts]
+            rows = run_episode(env, policy, EpisodeKey(cfg["env_id"], cfg["policy"], config_hash, cfg["seed"], k))
+            replayed = [r.outcome for r in rows.attempts]
             if k in logged and replayed != logged[k]:
                 raise RuntimeError(f"episode {k} replayed with outcomes {replayed}, logged {logged[k]}")
     finally:

@@ -11,36 +11,30 @@ import functools
 import os
 import resource
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
+import gymnasium as gym
 import numpy as np
 
+from benchmarks.run.rows import AttemptRow, EpisodeKey, EpisodeRow
 from graspfom.policy import Policy, PolicyOutput
 from graspfom.seeding import EpisodeStreams
 
-#: Offline metrics of one observation: (obs, policy output, env info before the step) → named floats.
+#: The offline-metrics hook: (obs, policy output, env info before the step) → named floats, logged in the
+#: observation's attempt row (:func:`benchmarks.run.offline.make_metrics_fn` builds the standard one).
 MetricsFn = Callable[[Mapping[str, np.ndarray], PolicyOutput, Mapping[str, Any]], Mapping[str, float]]
 
 
-@dataclass(frozen=True)
-class EpisodeKey:
-    """What identifies an episode's rows: env config, policy config, seed, index."""
-
-    env_id: str
-    policy: str
-    config_hash: str
-    seed: int
-    episode: int
-
-
 @dataclass
-class EpisodeResult:
-    attempts: list[dict] = field(default_factory=list)
-    episode: dict = field(default_factory=dict)
+class EpisodeRows:
+    """What one episode produced: its attempt rows, in order, and its episode row."""
+
+    attempts: list[AttemptRow]
+    episode: EpisodeRow
 
 
-def _id_or_none(value: Any) -> int | None:
+def _none_if_negative(value: Any) -> int | None:
     """The envs write −1 for "none" (vector envs need a fixed type); rows use null."""
     return None if value is None or int(value) < 0 else int(value)
 
@@ -75,30 +69,22 @@ def _rss_mb() -> float:
         return peak / 2**10 if os.uname().sysname != "Darwin" else peak / 2**20
 
 
-def _timings(prefix: str, timings: Mapping[str, float]) -> dict[str, float]:
-    return {f"t_{prefix}{k}": float(v) for k, v in timings.items()}
-
-
 def run_episode(
-    env: Any,
+    env: gym.Env,
     policy: Policy,
     key: EpisodeKey,
     metrics_fn: MetricsFn | None = None,
     on_attempt: Callable[[int], None] | None = None,
-) -> EpisodeResult:
-    """Runs one episode to its end and returns its attempt rows and episode row (design.md schema).
+) -> EpisodeRows:
+    """Runs one episode to its end and returns its rows (:mod:`benchmarks.run.rows`).
 
-    Besides the schema the episode row has ``t_episode`` (wall seconds) and ``host_pid`` / ``host_rss_mb``
-    (the process that ran it and its resident memory [MiB] at the end): machine facts, like the ``t_*``
-    timings, that differ between runs of the same episode.
+    The episode row's counts (objects after pruning, cleared, lost, pruned, the end reason) are the
+    env's own ``info["episode"]`` at the end. ``on_attempt(n)`` is called after the n-th attempt.
     """
     t_start = time.perf_counter()
-    base = {"env_id": key.env_id, "policy": key.policy, "config_hash": key.config_hash, "seed": key.seed,
-            "episode": key.episode}
     obs, info = env.reset(seed=key.seed, options={"episode": key.episode})
     policy.reset(EpisodeStreams(key.seed, key.episode).policy)
-    objects = int(info.get("num_objects", len(info.get("objects", ()))))
-    result = EpisodeResult()
+    attempts: list[AttemptRow] = []
     end_reason = ""
     terminated = truncated = False
     while not (terminated or truncated):
@@ -111,41 +97,23 @@ def run_episode(
         metrics = dict(metrics_fn(obs, out, info)) if metrics_fn is not None else {}
         action = np.asarray(out.grasps.array[0], dtype=np.float64)
         obs, reward, terminated, truncated, info = env.step(action)
-        row = dict(base)
-        row.update(
-            attempt=len(result.attempts),
-            outcome=str(info.get("outcome")),
-            reason=str(info.get("reason", "")),
-            reward=float(reward),
-            grasp=action.tolist(),
-            graspnet_id=_id_or_none(info.get("graspnet_id")),
-            lifted_slot=_id_or_none(info.get("lifted_slot")),
-            num_grasps=len(out.grasps),
-            t_policy=t_policy,
-            **_timings("policy_", out.timings),
-            **_timings("", info.get("timings", {})),
-            **metrics,
-        )
-        result.attempts.append(row)
+        timings = {"policy": t_policy, **{f"policy_{k}": float(v) for k, v in out.timings.items()},
+                   **{str(k): float(v) for k, v in info.get("timings", {}).items()}}
+        attempts.append(AttemptRow(
+            key, attempt=len(attempts), outcome=str(info.get("outcome")), reason=str(info.get("reason", "")),
+            reward=float(reward), grasp=tuple(action.tolist()), graspnet_id=_none_if_negative(info.get("graspnet_id")),
+            lifted_slot=_none_if_negative(info.get("lifted_slot")), num_grasps=len(out.grasps), timings=timings,
+            metrics=metrics,
+        ))
         if on_attempt is not None:
-            on_attempt(len(result.attempts))
-    successes = sum(int(r["outcome"] == "success") for r in result.attempts)
-    result.episode = dict(base)
-    result.episode.update(
-        attempts=len(result.attempts),
-        successes=successes,
-        objects=objects,
-        cleared=int(info.get("cleared", successes)),
-        lost=int(info.get("lost", 0)),
-        terminated=bool(terminated),
-        truncated=bool(truncated),
-        end_reason=end_reason or str(info.get("end_reason", "")),
-        error="",
-    )
+            on_attempt(len(attempts))
+    stats = info["episode"]
     _release_free_heap()
-    result.episode.update(
-        t_episode=time.perf_counter() - t_start,
-        host_pid=os.getpid(),
-        host_rss_mb=round(_rss_mb(), 1),
+    row = EpisodeRow(
+        key, attempts=len(attempts), successes=sum(int(r.success) for r in attempts),
+        objects=int(stats["objects"]), cleared=int(stats["cleared"]), lost=int(stats["lost"]),
+        pruned=int(stats["pruned"]), terminated=bool(terminated), truncated=bool(truncated),
+        end_reason=end_reason or str(stats["end_reason"]),
+        t_episode=time.perf_counter() - t_start, host_pid=os.getpid(), host_rss_mb=round(_rss_mb(), 1),
     )
-    return result
+    return EpisodeRows(attempts, row)

@@ -14,8 +14,14 @@ import queue
 from collections import deque
 import time
 import traceback
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Mapping
+
+import gymnasium as gym
+
+from benchmarks.run.episode import EpisodeRows, MetricsFn, run_episode
+from benchmarks.run.rows import EpisodeKey
+from graspfom.policy import Policy
 
 
 @dataclass(frozen=True)
@@ -30,22 +36,22 @@ class WorkerSpec:
     metrics: bool = True
     torch_threads: int = 1
 
+    def episode_key(self, seed: int, episode: int) -> EpisodeKey:
+        return EpisodeKey(self.env_id, self.policy, self.config_hash, seed, episode)
 
-@dataclass
-class EpisodeOutcome:
-    """What the backend yields per episode: rows, or an error description."""
+
+@dataclass(frozen=True)
+class WorkerReport:
+    """What a backend reports per episode: its rows, or why no worker could run it (``error``)."""
 
     seed: int
     episode: int
-    attempts: list[dict] = field(default_factory=list)
-    episode_row: dict = field(default_factory=dict)
+    rows: EpisodeRows | None = None
     error: str = ""
 
 
-def build_worker(spec: WorkerSpec):
+def build_worker(spec: WorkerSpec) -> tuple[gym.Env, Policy, MetricsFn | None]:
     """(env, policy, metrics_fn) for ``spec`` — used by every backend, in the worker process."""
-    import gymnasium
-
     import graspfom  # noqa: F401  (registers the env ids)
     from benchmarks.policies import make_policy
 
@@ -55,7 +61,7 @@ def build_worker(spec: WorkerSpec):
         torch.set_num_threads(spec.torch_threads)
     except ImportError:  # pragma: no cover - torch is a hard dependency
         pass
-    env = gymnasium.make(spec.env_id, **dict(spec.env_kwargs))
+    env = gym.make(spec.env_id, **dict(spec.env_kwargs))
     policy = make_policy(spec.policy, spec.policy_overrides, env=env)
     metrics_fn = None
     if spec.metrics:
@@ -67,8 +73,6 @@ def build_worker(spec: WorkerSpec):
 
 def _worker_main(spec: WorkerSpec, tasks: "mp.Queue", results: "mp.Queue", worker_id: int) -> None:
     os.environ.setdefault("OMP_NUM_THREADS", str(spec.torch_threads))
-    from benchmarks.run.episode import EpisodeKey, run_episode
-
     try:
         env, policy, metrics_fn = build_worker(spec)
     except Exception:
@@ -80,11 +84,10 @@ def _worker_main(spec: WorkerSpec, tasks: "mp.Queue", results: "mp.Queue", worke
         if task is None:
             break
         seed, episode = task
-        key = EpisodeKey(spec.env_id, spec.policy, spec.config_hash, seed, episode)
         try:
-            res = run_episode(env, policy, key, metrics_fn,
-                              on_attempt=lambda n: results.put(("progress", worker_id, task, n)))
-            results.put(("done", worker_id, task, (res.attempts, res.episode)))
+            rows = run_episode(env, policy, spec.episode_key(seed, episode), metrics_fn,
+                               on_attempt=lambda n: results.put(("progress", worker_id, task, n)))
+            results.put(("done", worker_id, task, rows))
         except Exception:
             results.put(("error", worker_id, task, traceback.format_exc()))
     env.close()
@@ -125,8 +128,8 @@ class LocalPool:
         busy[wid] = (task, time.monotonic() + grace_s)
 
     def run(self, episodes: list[tuple[int, int]], on_progress: Callable[[], None] | None = None
-            ) -> Iterator[EpisodeOutcome]:
-        """Yields one :class:`EpisodeOutcome` per (seed, episode), in completion order."""
+            ) -> Iterator[WorkerReport]:
+        """Yields one :class:`WorkerReport` per (seed, episode), in completion order."""
         pending = deque(episodes)
         busy: dict[int, tuple[tuple[int, int], float]] = {}  # worker id → (task, deadline)
         try:
@@ -152,9 +155,9 @@ class LocalPool:
                     elif wid in busy and kind in ("done", "error"):
                         (seed, ep), _ = busy.pop(wid)
                         if kind == "done":
-                            yield EpisodeOutcome(seed, ep, attempts=payload[0], episode_row=payload[1])
+                            yield WorkerReport(seed, ep, rows=payload)
                         else:
-                            yield EpisodeOutcome(seed, ep, error=f"episode raised: {payload}")
+                            yield WorkerReport(seed, ep, error=f"episode raised: {payload}")
                         if pending:
                             self._assign(wid, pending.popleft(), busy, self.attempt_timeout_s)
                 now = time.monotonic()
@@ -169,7 +172,7 @@ class LocalPool:
                            else f"no attempt finished within {self.attempt_timeout_s:.0f} s; worker killed")
                     busy.pop(w)
                     self._kill(w)
-                    yield EpisodeOutcome(seed, ep, error=why)
+                    yield WorkerReport(seed, ep, error=why)
                     if pending:
                         self._assign(self._start(), pending.popleft(), busy, self.start_timeout_s)
         finally:

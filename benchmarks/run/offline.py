@@ -10,18 +10,19 @@ from __future__ import annotations
 
 from typing import Any, Callable, Mapping
 
+import gymnasium as gym
 import numpy as np
 
+from assets.types import ObjectAsset
 from benchmarks.metrics import APResult, EvalObject, ReconConfig, evaluate_grasps, recon_metrics
+from benchmarks.run.episode import MetricsFn
 from graspfom.grasp import invert_transform
 from graspfom.observation import camera_pose
 from graspfom.policy import PolicyOutput
 
-MetricsFn = Callable[[Mapping[str, np.ndarray], PolicyOutput, Mapping[str, Any]], dict[str, float]]
 
-
-def observation_metrics(obs: Mapping[str, np.ndarray], out: PolicyOutput, objects: Mapping[int, Mapping],
-                        assets: tuple, eval_objects: Callable[[Any], EvalObject],
+def observation_metrics(obs: Mapping[str, np.ndarray], out: PolicyOutput, objects: Mapping[int, Mapping[str, Any]],
+                        assets: tuple[ObjectAsset, ...], eval_objects: Callable[[ObjectAsset], EvalObject],
                         recon: ReconConfig | None = None) -> dict[str, float]:
     """AP of ``out.grasps`` and recon metrics of ``out.meshes`` for one observation.
 
@@ -55,12 +56,12 @@ def observation_metrics(obs: Mapping[str, np.ndarray], out: PolicyOutput, object
     return metrics
 
 
-def make_metrics_fn(env: Any, recon: ReconConfig | None = None) -> MetricsFn:
+def make_metrics_fn(env: gym.Env, recon: ReconConfig | None = None) -> MetricsFn:
     """The per-observation metrics function of a GraspFoM env (reads its ground-truth scene assets)."""
     base = env.unwrapped
     cache: dict[str, EvalObject] = {}
 
-    def eval_object(asset) -> EvalObject:
+    def eval_object(asset: ObjectAsset) -> EvalObject:
         if asset.name not in cache:
             cache[asset.name] = EvalObject.from_asset(asset)
         return cache[asset.name]

@@ -9,12 +9,14 @@ reported as failed.
 from __future__ import annotations
 
 import time
+from types import ModuleType
 from typing import Iterator
 
-from benchmarks.run.local_backend import EpisodeOutcome, WorkerSpec
+from benchmarks.run.episode import EpisodeRows, run_episode
+from benchmarks.run.local_backend import WorkerReport, WorkerSpec, build_worker
 
 
-def _ray():
+def _ray() -> ModuleType:
     try:
         import ray
     except ImportError as e:
@@ -24,21 +26,15 @@ def _ray():
 
 class _EpisodeRunner:
     def __init__(self, spec: WorkerSpec) -> None:
-        from benchmarks.run.local_backend import build_worker
-
         self.spec = spec
         self.env, self.policy, self.metrics_fn = build_worker(spec)
 
-    def run(self, seed: int, episode: int) -> tuple[list[dict], dict]:
-        from benchmarks.run.episode import EpisodeKey, run_episode
-
-        key = EpisodeKey(self.spec.env_id, self.spec.policy, self.spec.config_hash, seed, episode)
-        res = run_episode(self.env, self.policy, key, self.metrics_fn)
-        return res.attempts, res.episode
+    def run(self, seed: int, episode: int) -> EpisodeRows:
+        return run_episode(self.env, self.policy, self.spec.episode_key(seed, episode), self.metrics_fn)
 
 
 def run_on_ray(spec: WorkerSpec, episodes: list[tuple[int, int]], workers: int = 2, address: str | None = None,
-               episode_timeout_s: float = 1800.0) -> Iterator[EpisodeOutcome]:
+               episode_timeout_s: float = 1800.0) -> Iterator[WorkerReport]:
     """Yields one outcome per episode as actors finish them. Starts a local Ray when ``address`` is None."""
     ray = _ray()
     started_here = not ray.is_initialized()
@@ -64,10 +60,9 @@ def run_on_ray(spec: WorkerSpec, episodes: list[tuple[int, int]], workers: int =
             for ref in ready:
                 actor, (seed, ep), _ = inflight.pop(ref)
                 try:
-                    attempts, row = ray.get(ref)
-                    yield EpisodeOutcome(seed, ep, attempts=attempts, episode_row=row)
+                    yield WorkerReport(seed, ep, rows=ray.get(ref))
                 except Exception as e:  # actor died or the episode raised
-                    yield EpisodeOutcome(seed, ep, error=f"{type(e).__name__}: {e}")
+                    yield WorkerReport(seed, ep, error=f"{type(e).__name__}: {e}")
                     ray.kill(actor)
                     actor = Runner.remote(spec)
                 if pending:
@@ -77,7 +72,7 @@ def run_on_ray(spec: WorkerSpec, episodes: list[tuple[int, int]], workers: int =
                 if now - t0 > episode_timeout_s:
                     inflight.pop(ref)
                     ray.kill(actor)
-                    yield EpisodeOutcome(seed, ep, error=f"episode exceeded {episode_timeout_s:.0f} s on Ray; actor killed")
+                    yield WorkerReport(seed, ep, error=f"episode exceeded {episode_timeout_s:.0f} s on Ray; actor killed")
                     if pending:
                         submit(Runner.remote(spec))
     finally:

@@ -3,8 +3,8 @@
 A run folder holds::
 
     config.json      the sweep's semantic config and its ``config_hash`` (refuses a different config)
-    attempts.jsonl   one JSON object per grasp attempt (schema: ../shared/design.md "Results")
-    episodes.jsonl   one JSON object per finished episode
+    attempts.jsonl   one JSON object per grasp attempt (:class:`benchmarks.run.rows.AttemptRow`)
+    episodes.jsonl   one JSON object per finished episode (:class:`benchmarks.run.rows.EpisodeRow`)
     summary.json     written at the end of a sweep
 
 An episode is committed by appending its attempt rows, then its episode row, each flushed and fsynced.
@@ -19,15 +19,12 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from assets.cache import atomic_write_bytes
-
-ATTEMPT_KEYS = ("env_id", "policy", "config_hash", "seed", "episode", "attempt", "outcome", "reason", "reward",
-                "grasp", "graspnet_id")
-EPISODE_KEYS = ("env_id", "policy", "config_hash", "seed", "episode", "attempts", "successes", "objects", "cleared")
+from benchmarks.run.rows import AttemptRow, EpisodeRow, attempt_rows, episode_rows
 
 
 def _jsonable(value: Any) -> Any:
@@ -52,7 +49,8 @@ def config_hash(config: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def read_jsonl(path: Path) -> list[dict]:
+def read_jsonl(path: Path) -> list[dict[str, Any]]:
+    """The JSON objects of a ``.jsonl`` file, up to a torn last line ([] when the file does not exist)."""
     if not path.exists():
         return []
     rows = []
@@ -109,9 +107,9 @@ class RunStore:
 
     def _repair(self) -> None:
         episodes = read_jsonl(self.episodes_path)
-        done = {(e["seed"], e["episode"]) for e in episodes}
+        done = {(int(e["seed"]), int(e["episode"])) for e in episodes}
         attempts = read_jsonl(self.attempts_path)
-        kept = [a for a in attempts if (a["seed"], a["episode"]) in done]
+        kept = [a for a in attempts if (int(a["seed"]), int(a["episode"])) in done]
         if self.episodes_path.exists() and len(episodes) != len(self.episodes_path.read_text().splitlines()):
             _write_jsonl(self.episodes_path, episodes)
         if self.attempts_path.exists() and (len(kept) != len(attempts)
@@ -126,28 +124,27 @@ class RunStore:
     def done(self) -> frozenset[tuple[int, int]]:
         return frozenset(self._done)
 
-    def commit_episode(self, attempt_rows: list[Mapping], episode_row: Mapping) -> None:
-        """Appends one finished episode durably (attempts first, the episode row last)."""
-        for row in attempt_rows:
-            missing = [k for k in ATTEMPT_KEYS if k not in row]
-            if missing:
-                raise ValueError(f"attempt row lacks {missing}")
-        missing = [k for k in EPISODE_KEYS if k not in episode_row]
-        if missing:
-            raise ValueError(f"episode row lacks {missing}")
-        for path, rows in ((self.attempts_path, attempt_rows), (self.episodes_path, [episode_row])):
+    def commit_episode(self, attempts: Sequence[AttemptRow | Mapping[str, Any]],
+                       episode: EpisodeRow | Mapping[str, Any]) -> None:
+        """Appends one finished episode durably (attempts first, the episode row last).
+
+        Rows given as JSON objects are checked against the schema first (``ValueError`` naming a missing key).
+        """
+        typed_attempts = attempt_rows(attempts)
+        (typed_episode,) = episode_rows([episode])
+        for path, rows in ((self.attempts_path, typed_attempts), (self.episodes_path, [typed_episode])):
             with open(path, "a") as f:
                 for row in rows:
-                    f.write(json.dumps(_jsonable(row)) + "\n")
+                    f.write(json.dumps(_jsonable(row.to_json())) + "\n")
                 f.flush()
                 os.fsync(f.fileno())
-        self._done.add((int(episode_row["seed"]), int(episode_row["episode"])))
+        self._done.add((typed_episode.key.seed, typed_episode.key.episode))
 
-    def attempts(self) -> list[dict]:
-        return read_jsonl(self.attempts_path)
+    def attempts(self) -> list[AttemptRow]:
+        return attempt_rows(read_jsonl(self.attempts_path))
 
-    def episodes(self) -> list[dict]:
-        return read_jsonl(self.episodes_path)
+    def episodes(self) -> list[EpisodeRow]:
+        return episode_rows(read_jsonl(self.episodes_path))
 
     def write_summary(self, summary: Mapping[str, Any]) -> None:
         atomic_write_bytes(self.out / "summary.json", json.dumps(_jsonable(summary), indent=2).encode())

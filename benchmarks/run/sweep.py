@@ -19,7 +19,9 @@ import numpy as np
 
 from benchmarks.run.records import RunStore
 from benchmarks.analysis.summary import summarize
-from benchmarks.run.local_backend import EpisodeOutcome, LocalPool, WorkerSpec
+from benchmarks.run.local_backend import LocalPool, WorkerReport, WorkerSpec
+from benchmarks.run.rows import EpisodeKey, EpisodeRow
+from graspfom.validation import check_int
 
 BACKENDS = ("local", "ray")
 
@@ -47,10 +49,8 @@ class SweepConfig:
     metrics: bool = True
 
     def __post_init__(self) -> None:
-        if isinstance(self.episodes, bool) or not isinstance(self.episodes, int) or self.episodes < 1:
-            raise ValueError(f"`episodes` must be an integer >= 1, got {self.episodes!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ValueError(f"`seed` must be a non-negative integer, got {self.seed!r}")
+        check_int("SweepConfig", "episodes", self.episodes, minimum=1)
+        check_int("SweepConfig", "seed", self.seed, minimum=0)
         object.__setattr__(self, "env_kwargs", dict(self.env_kwargs))
         object.__setattr__(self, "policy_overrides", dict(self.policy_overrides))
 
@@ -58,14 +58,14 @@ class SweepConfig:
         return dataclasses.asdict(self)
 
 
-def _failed_episode_row(cfg: SweepConfig, config_hash: str, outcome: EpisodeOutcome) -> dict:
-    return {"env_id": cfg.env_id, "policy": cfg.policy, "config_hash": config_hash, "seed": outcome.seed,
-            "episode": outcome.episode, "attempts": 0, "successes": 0, "objects": 0, "cleared": 0, "lost": 0,
-            "terminated": False, "truncated": True, "end_reason": "worker failure", "error": outcome.error}
+def _failed_episode_row(cfg: SweepConfig, config_hash: str, report: WorkerReport) -> EpisodeRow:
+    key = EpisodeKey(cfg.env_id, cfg.policy, config_hash, report.seed, report.episode)
+    return EpisodeRow(key, attempts=0, successes=0, objects=0, cleared=0, truncated=True,
+                      end_reason="worker failure", error=report.error)
 
 
-def _outcomes(cfg: SweepConfig, spec: WorkerSpec, todo: list[tuple[int, int]], workers: int, backend: str,
-              address: str | None, attempt_timeout_s: float) -> Iterator[EpisodeOutcome]:
+def _reports(cfg: SweepConfig, spec: WorkerSpec, todo: list[tuple[int, int]], workers: int, backend: str,
+              address: str | None, attempt_timeout_s: float) -> Iterator[WorkerReport]:
     if backend == "local":
         yield from LocalPool(spec, workers=workers, attempt_timeout_s=attempt_timeout_s).run(todo)
     elif backend == "ray":
@@ -84,7 +84,7 @@ def run_sweep(
     address: str | None = None,
     attempt_timeout_s: float = 300.0,
     progress: bool = True,
-) -> dict:
+) -> dict[str, Any]:
     """Runs (or resumes) the sweep into ``out`` and returns the summary also written to ``summary.json``."""
     store = RunStore(out, config.as_dict())
     todo = [(config.seed, k) for k in range(config.episodes) if not store.is_done(config.seed, k)]
@@ -97,14 +97,14 @@ def run_sweep(
         bar = tqdm(total=config.episodes, initial=config.episodes - len(todo), desc=f"{config.policy}", unit="ep")
     done_rows = store.attempts()
     n_att = len(done_rows)
-    n_succ = sum(r["outcome"] == "success" for r in done_rows)
-    for outcome in _outcomes(config, spec, todo, workers, backend, address, attempt_timeout_s):
-        if outcome.error:
-            store.commit_episode([], _failed_episode_row(config, store.config_hash, outcome))
+    n_succ = sum(r.success for r in done_rows)
+    for report in _reports(config, spec, todo, workers, backend, address, attempt_timeout_s):
+        if report.rows is None:
+            store.commit_episode([], _failed_episode_row(config, store.config_hash, report))
         else:
-            store.commit_episode(outcome.attempts, outcome.episode_row)
-            n_att += len(outcome.attempts)
-            n_succ += sum(r["outcome"] == "success" for r in outcome.attempts)
+            store.commit_episode(report.rows.attempts, report.rows.episode)
+            n_att += len(report.rows.attempts)
+            n_succ += sum(r.success for r in report.rows.attempts)
         if bar is not None:
             bar.update(1)
             bar.set_postfix(success=f"{n_succ}/{n_att}")
