@@ -12,7 +12,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -100,7 +100,8 @@ def load_npz(path: Path, key: str) -> dict[str, np.ndarray] | None:
     return data
 
 
-def cached_npz(kind: str, key: str, build, root: Path | None = None) -> tuple[dict[str, np.ndarray], bool]:
+def cached_npz(kind: str, key: str, build: Callable[[], Mapping[str, np.ndarray]], root: Path | None = None
+               ) -> tuple[dict[str, np.ndarray], bool]:
     """Returns ``(arrays, hit)``: the cached entry for (kind, key), building and storing it on a miss.
 
     ``build()`` must return a mapping of arrays. A corrupt or mismatched file counts as a miss and is

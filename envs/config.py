@@ -15,23 +15,10 @@ from typing import Any, TypeVar
 import numpy as np
 
 from graspfom.errors import ConfigError
+from graspfom.validation import check_choice, check_int, check_number
+from assets.types import ObjectAsset
 from sim import CameraConfig, DepthNoise, SimConfig
-
-ROBOTS = ("panda", "floating")
-
-
-def _positive_int(name: str, value: Any, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or int(value) < minimum:
-        raise ConfigError(f"`{name}` must be an integer >= {minimum}, got {value!r}")
-    return int(value)
-
-
-def _positive_float(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not (
-        np.isfinite(value) and value > 0
-    ):
-        raise ConfigError(f"`{name}` must be a finite number > 0, got {value!r}")
-    return float(value)
+from sim.config import ROBOT_MODES
 
 
 @dataclass(frozen=True)
@@ -57,14 +44,14 @@ class EnvConfig:
         sim_options: extra ``sim.SimConfig`` fields (``lift_height``, ``shake``, ``timestep``, ...).
     """
 
-    object_set: Any = "ycb"
+    object_set: str | Sequence[ObjectAsset] = "ycb"
     objects: tuple[str, ...] | None = None
     num_objects: int = 5
     robot: str = "panda"
     width: int = 640
     height: int = 360
-    T_world_cam: Any = None
-    depth_noise: Any = None
+    T_world_cam: np.ndarray | None = None
+    depth_noise: DepthNoise | tuple[float, float] | None = None
     render_width: int = 640
     render_height: int = 480
     max_consecutive_failures: int = 2
@@ -74,28 +61,28 @@ class EnvConfig:
     sim_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        owner = type(self).__name__
         if not isinstance(self.object_set, str):
             if not isinstance(self.object_set, Sequence) or not self.object_set:
                 raise ConfigError(
-                    f"`object_set` must be a set string (e.g. 'ycb') or a non-empty sequence of ObjectAsset, "
+                    f"{owner}.object_set must be a set string (e.g. 'ycb') or a non-empty sequence of ObjectAsset, "
                     f"got {type(self.object_set).__name__}"
                 )
             object.__setattr__(self, "object_set", tuple(self.object_set))
         if self.objects is not None:
             if isinstance(self.objects, str) or not all(isinstance(n, str) for n in self.objects):
-                raise ConfigError(f"`objects` must be a list of object names, got {self.objects!r}")
+                raise ConfigError(f"{owner}.objects must be a list of object names, got {self.objects!r}")
             if not self.objects:
-                raise ConfigError("`objects` must name at least one object (or be None to sample)")
+                raise ConfigError(f"{owner}.objects must name at least one object (or be None to sample), got []")
             object.__setattr__(self, "objects", tuple(self.objects))
-        _positive_int("num_objects", self.num_objects)
-        if self.robot not in ROBOTS:
-            raise ConfigError(f"`robot` must be one of {list(ROBOTS)}, got {self.robot!r}")
+        check_int(owner, "num_objects", self.num_objects, minimum=1)
+        check_choice(owner, "robot", self.robot, ROBOT_MODES)
         for name in ("width", "height", "render_width", "render_height"):
-            _positive_int(name, getattr(self, name), minimum=8)
+            check_int(owner, name, getattr(self, name), minimum=8)
         if self.T_world_cam is not None:
             T = np.array(self.T_world_cam, dtype=np.float64)
             if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-                raise ConfigError(f"`T_world_cam` must be a finite (4, 4) pose, got shape {T.shape}")
+                raise ConfigError(f"{owner}.T_world_cam must be a finite (4, 4) pose, got shape {T.shape}")
             T.setflags(write=False)
             object.__setattr__(self, "T_world_cam", T)
         if self.depth_noise is not None and not isinstance(self.depth_noise, DepthNoise):
@@ -103,16 +90,16 @@ class EnvConfig:
                 sigma, dropout = self.depth_noise
             except (TypeError, ValueError):
                 raise ConfigError(
-                    f"`depth_noise` must be None, a DepthNoise or (sigma_m, dropout), got {self.depth_noise!r}"
+                    f"{owner}.depth_noise must be None, a DepthNoise or (sigma_m, dropout), got {self.depth_noise!r}"
                 ) from None
             object.__setattr__(self, "depth_noise", DepthNoise(float(sigma), float(dropout), gamma_shape=None))
-        _positive_int("max_consecutive_failures", self.max_consecutive_failures)
+        check_int(owner, "max_consecutive_failures", self.max_consecutive_failures, minimum=1)
         if self.max_attempts is not None:
-            _positive_int("max_attempts", self.max_attempts)
-        _positive_float("workspace_size", self.workspace_size)
-        _positive_float("settle_time", self.settle_time)
+            check_int(owner, "max_attempts", self.max_attempts, minimum=1)
+        check_number(owner, "workspace_size", self.workspace_size, low=0.0)
+        check_number(owner, "settle_time", self.settle_time, low=0.0)
         if not isinstance(self.sim_options, Mapping):
-            raise ConfigError(f"`sim_options` must be a mapping of SimConfig fields, got {self.sim_options!r}")
+            raise ConfigError(f"{owner}.sim_options must be a mapping of SimConfig fields, got {self.sim_options!r}")
         object.__setattr__(self, "sim_options", dict(self.sim_options))
 
     def camera_config(self) -> CameraConfig:

@@ -28,6 +28,7 @@ from envs.base import GraspEnv
 from envs.config import EnvConfig
 from envs.objects import ObjectPool, resolve_object_set
 from graspfom.errors import ConfigError
+from graspfom.validation import check_choice, check_int
 from graspfom.grasp import make_transform, orthonormalize, rotation_angle_between
 from sim import CameraConfig, SimConfig, Simulator
 
@@ -65,11 +66,8 @@ class GraspNetSceneConfig(EnvConfig):
             object.__setattr__(self, "object_set", "graspnet")
         super().__post_init__()
         for name, n in (("scene_id", NUM_SCENES), ("ann_id", NUM_ANNS)):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 0 <= int(value) < n:
-                raise ConfigError(f"`{name}` must be an integer in 0..{n - 1}, got {value!r}")
-        if self.camera not in CAMERAS:
-            raise ConfigError(f"`camera` must be one of {list(CAMERAS)}, got {self.camera!r}")
+            check_int("GraspNetSceneConfig", name, getattr(self, name), 0, n - 1)
+        check_choice("GraspNetSceneConfig", "camera", self.camera, CAMERAS)
 
     @property
     def camera_dir(self) -> Path:
@@ -111,7 +109,7 @@ class GraspNetSceneEnv(GraspEnv):
 
     config_cls = GraspNetSceneConfig
 
-    def __init__(self, render_mode: str | None = None, **kwargs) -> None:
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         self._scene = None
         super().__init__(render_mode=render_mode, **kwargs)
 

@@ -9,7 +9,6 @@ custom scenes and fast tests.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
 
 import numpy as np
 import trimesh
@@ -75,7 +74,7 @@ def _load_set(spec: str) -> ObjectPool:
     return ObjectPool(loaded.names, loaded.get, repr(spec), ids)
 
 
-def resolve_object_set(object_set: Any) -> ObjectPool:
+def resolve_object_set(object_set: str | Sequence[ObjectAsset]) -> ObjectPool:
     """The pool of ``object_set``: a set string for ``assets.sets.load_object_set`` or ObjectAssets."""
     if isinstance(object_set, str):
         return _load_set(object_set)

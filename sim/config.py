@@ -13,22 +13,10 @@ import numpy as np
 
 from graspfom.errors import ConfigError
 from graspfom.grasp import look_rotation, make_transform
+from graspfom.validation import check_choice, check_int, check_number
 
+#: The robots a scene can hold: the Panda arm or the same hand floating on a mocap weld.
 ROBOT_MODES = ("panda", "floating")
-
-
-def _positive(owner: str, name: str, value: float, upper: float = math.inf) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ConfigError(f"{owner}.{name} must be a number, got {value!r}")
-    if not (math.isfinite(float(value)) and 0.0 < float(value) < upper):
-        raise ConfigError(f"{owner}.{name} must be in (0, {upper}), got {value!r}")
-
-
-def _non_negative(owner: str, name: str, value: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise ConfigError(f"{owner}.{name} must be a number, got {value!r}")
-    if not (math.isfinite(float(value)) and float(value) >= 0.0):
-        raise ConfigError(f"{owner}.{name} must be >= 0, got {value!r}")
 
 
 def look_at_camera(eye: tuple[float, float, float], target: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -77,19 +65,16 @@ class CameraConfig:
 
     def __post_init__(self) -> None:
         for name in ("width", "height"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 16 <= int(v) <= 4096:
-                raise ConfigError(f"CameraConfig.{name} must be an int in [16, 4096], got {v!r}")
+            check_int("CameraConfig", name, getattr(self, name), 16, 4096)
         for name in ("fx", "fy"):
-            _positive("CameraConfig", name, getattr(self, name), 1e5)
+            check_number("CameraConfig", name, getattr(self, name), 0.0, 1e5)
         for name, size in (("cx", self.width), ("cy", self.height)):
-            v = getattr(self, name)
-            if not (isinstance(v, (int, float, np.floating)) and 0.0 <= float(v) <= size):
-                raise ConfigError(f"CameraConfig.{name} must lie in [0, {size}] px, got {v!r}")
-        _positive("CameraConfig", "znear", self.znear, 1.0)
-        _positive("CameraConfig", "zfar", self.zfar, 100.0)
+            check_number("CameraConfig", name, getattr(self, name), 0.0, size, low_inclusive=True,
+                         high_inclusive=True)
+        check_number("CameraConfig", "znear", self.znear, 0.0, 1.0)
+        check_number("CameraConfig", "zfar", self.zfar, 0.0, 100.0)
         if self.zfar <= self.znear:
-            raise ConfigError(f"CameraConfig.zfar ({self.zfar}) must exceed znear ({self.znear})")
+            raise ConfigError(f"CameraConfig.zfar must exceed znear ({self.znear}), got {self.zfar!r}")
         if not isinstance(self.name, str) or not self.name.isidentifier():
             raise ConfigError(f"CameraConfig.name must be an identifier string, got {self.name!r}")
         T = np.array(self.T_world_cam, dtype=np.float64, copy=True)
@@ -149,14 +134,10 @@ class DepthNoise:
     gamma_shape: float | None = 1000.0
 
     def __post_init__(self) -> None:
-        _non_negative("DepthNoise", "sigma_m", self.sigma_m)
-        if self.sigma_m > 0.1:
-            raise ConfigError(f"DepthNoise.sigma_m must be <= 0.1 m, got {self.sigma_m!r}")
-        _non_negative("DepthNoise", "dropout", self.dropout)
-        if self.dropout >= 1.0:
-            raise ConfigError(f"DepthNoise.dropout must be in [0, 1), got {self.dropout!r}")
+        check_number("DepthNoise", "sigma_m", self.sigma_m, 0.0, 0.1, low_inclusive=True, high_inclusive=True)
+        check_number("DepthNoise", "dropout", self.dropout, 0.0, 1.0, low_inclusive=True)
         if self.gamma_shape is not None:
-            _positive("DepthNoise", "gamma_shape", self.gamma_shape, 1e9)
+            check_number("DepthNoise", "gamma_shape", self.gamma_shape, 0.0, 1e9)
 
 
 @dataclass(frozen=True)
@@ -207,9 +188,8 @@ class SimConfig:
     sleep: bool = True
 
     def __post_init__(self) -> None:
-        if self.robot not in ROBOT_MODES:
-            raise ConfigError(f"SimConfig.robot must be one of {ROBOT_MODES}, got {self.robot!r}")
-        _positive("SimConfig", "timestep", self.timestep, 0.02)
+        check_choice("SimConfig", "robot", self.robot, ROBOT_MODES)
+        check_number("SimConfig", "timestep", self.timestep, 0.0, 0.02)
         if not isinstance(self.camera, CameraConfig):
             raise ConfigError(f"SimConfig.camera must be a CameraConfig, got {type(self.camera).__name__}")
         extra = tuple(self.extra_cameras)
@@ -223,21 +203,18 @@ class SimConfig:
             raise ConfigError(f"SimConfig.depth_noise must be None or a DepthNoise, got {self.depth_noise!r}")
         if self.walls is not None:
             object.__setattr__(self, "walls", _check_walls(self.walls))
-        for name in ("lift_height", "success_height", "grip_force", "width_margin", "pregrasp_distance",
-                     "collision_force", "ik_pos_tol", "ik_rot_tol", "settle_tol"):
-            _positive("SimConfig", name, getattr(self, name))
-        _non_negative("SimConfig", "hold_time", self.hold_time)
+        for name in ("lift_height", "success_height", "width_margin", "pregrasp_distance", "collision_force",
+                     "ik_pos_tol", "ik_rot_tol", "settle_tol"):
+            check_number("SimConfig", name, getattr(self, name), low=0.0)
+        check_number("SimConfig", "grip_force", self.grip_force, 0.0, 200.0, high_inclusive=True)
+        check_number("SimConfig", "hold_time", self.hold_time, low=0.0, low_inclusive=True)
         if self.success_height > self.lift_height:
-            raise ConfigError(f"SimConfig.success_height ({self.success_height}) must not exceed lift_height "
-                              f"({self.lift_height})")
-        if self.grip_force > 200.0:
-            raise ConfigError(f"SimConfig.grip_force must be <= 200 N, got {self.grip_force!r}")
+            raise ConfigError(f"SimConfig.success_height must not exceed lift_height ({self.lift_height}), got "
+                              f"{self.success_height!r}")
         for name in ("shake", "sleep"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"SimConfig.{name} must be a bool, got {getattr(self, name)!r}")
-        n = self.noslip_iterations
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 0 <= int(n) <= 50:
-            raise ConfigError(f"SimConfig.noslip_iterations must be an int in [0, 50], got {n!r}")
+        check_int("SimConfig", "noslip_iterations", self.noslip_iterations, 0, 50)
 
     def as_dict(self) -> dict:
         """JSON-able description of every field (for config hashes and logs)."""
@@ -268,7 +245,7 @@ def _check_walls(walls: tuple) -> tuple[float, float, float, tuple[float, float]
     except (TypeError, ValueError):
         raise ConfigError(f"SimConfig.walls must be (half_x, half_y, height, (cx, cy)), got {walls!r}") from None
     for name, v in (("half_x", hx), ("half_y", hy), ("height", h)):
-        _positive("SimConfig.walls", name, v, 2.0)
-    if not (math.isfinite(cx) and math.isfinite(cy)):
-        raise ConfigError(f"SimConfig.walls centre must be finite, got {centre!r}")
+        check_number("SimConfig.walls", name, v, 0.0, 2.0)
+    for name, v in (("cx", cx), ("cy", cy)):
+        check_number("SimConfig.walls", name, v)
     return (float(hx), float(hy), float(h), (cx, cy))

@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 from assets.cache import cache_key
-from graspfom.errors import ConfigError
 from graspfom.grasp.annotate import AnnotatorConfig
 from graspfom.model import MODEL_PRESETS
+from graspfom.validation import check_choice, check_int, check_number
 
 DATAGEN_VERSION = "datagen-v1"
 LATER_FIELDS = ("label_views", "label_points")
@@ -57,12 +57,9 @@ class DatagenConfig:
     def __post_init__(self) -> None:
         for name in ("views", "num_objects", "cameras", "min_points", "max_points", "num_occupancy", "anchor_poses",
                      "views_per_shard", "label_views", "label_points"):
-            if int(getattr(self, name)) < 1:
-                raise ConfigError(f"DatagenConfig.{name} must be >= 1, got {getattr(self, name)!r}")
-        if self.preset not in MODEL_PRESETS:
-            raise ConfigError(f"DatagenConfig.preset must be one of {sorted(MODEL_PRESETS)}, got {self.preset!r}")
-        if not 0.0 < self.label_radius < 0.1:
-            raise ConfigError(f"DatagenConfig.label_radius must be in (0, 0.1) m, got {self.label_radius!r}")
+            check_int("DatagenConfig", name, getattr(self, name), minimum=1)
+        check_choice("DatagenConfig", "preset", self.preset, tuple(sorted(MODEL_PRESETS)))
+        check_number("DatagenConfig", "label_radius", self.label_radius, 0.0, 0.1)
         if self.objects is not None:
             object.__setattr__(self, "objects", tuple(self.objects))
 

@@ -29,6 +29,7 @@ from graspfom.errors import ConfigError
 from graspfom.model import MODEL_PRESETS
 from graspfom.observation import object_clouds
 from graspfom.seeding import EpisodeStreams
+from graspfom.validation import check_choice, check_int
 from graspfom.train.dataset import ObjectSample
 
 GRASPNET_DATAGEN_VERSION = "graspnet-datagen-v1"
@@ -48,13 +49,12 @@ class GraspNetDatagenConfig:
     sample: DatagenConfig = DatagenConfig()
 
     def __post_init__(self) -> None:
-        if self.camera not in CAMERAS:
-            raise ConfigError(f"GraspNetDatagenConfig.camera must be one of {list(CAMERAS)}, got {self.camera!r}")
+        check_choice("GraspNetDatagenConfig", "camera", self.camera, CAMERAS)
         if not self.scenes or not self.anns:
-            raise ConfigError("GraspNetDatagenConfig needs at least one scene and one annotation id")
-        bad = [a for a in self.anns if not 0 <= a < NUM_ANNOTATIONS]
-        if bad:
-            raise ConfigError(f"annotation ids must be in 0..{NUM_ANNOTATIONS - 1}, got {bad}")
+            raise ConfigError(f"GraspNetDatagenConfig.scenes and .anns must be non-empty, got {self.scenes!r} and "
+                              f"{self.anns!r}")
+        for a in self.anns:
+            check_int("GraspNetDatagenConfig", "anns", a, 0, NUM_ANNOTATIONS - 1)
         object.__setattr__(self, "scenes", tuple(int(s) for s in self.scenes))
         object.__setattr__(self, "anns", tuple(int(a) for a in self.anns))
 

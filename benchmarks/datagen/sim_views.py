@@ -33,6 +33,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from assets.cache import cache_root
@@ -61,7 +62,7 @@ def camera_poses(n: int, distance: float = 0.6, target: tuple[float, float, floa
     return poses
 
 
-def view_samples(env: Any, view: int, cfg: DatagenConfig, model_cfg: ModelConfig,
+def view_samples(env: gym.Env, view: int, cfg: DatagenConfig, model_cfg: ModelConfig,
                  data: AssetData | None = None) -> list[ObjectSample]:
     """Renders view ``view`` (episode ``view`` of ``cfg.seed``) and builds its samples."""
     obs, info = env.reset(seed=cfg.seed, options={"episode": view})
@@ -86,7 +87,7 @@ def view_samples(env: Any, view: int, cfg: DatagenConfig, model_cfg: ModelConfig
     return samples
 
 
-def make_envs(cfg: DatagenConfig) -> list[Any]:
+def make_envs(cfg: DatagenConfig) -> list[gym.Env]:
     """One env per camera pose."""
     import gymnasium
 
@@ -105,7 +106,7 @@ def generate(cfg: DatagenConfig, out: str | Path | None = None, progress: bool =
     root = Path(out) if out is not None else cache_root() / "datasets" / cfg.params_hash()
     params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cfg).items()}
     model_cfg, data = MODEL_PRESETS[cfg.preset], AssetData(cfg.annotator())
-    envs: list[Any] = []
+    envs: list[gym.Env] = []
 
     def produce(view: int) -> list[ObjectSample]:
         if not envs:

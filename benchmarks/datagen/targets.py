@@ -7,7 +7,7 @@ See :mod:`benchmarks.datagen.sim_views` for how each array is defined; frames ar
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Mapping, TypeVar
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -23,6 +23,8 @@ from graspfom.model import ModelConfig, encode_pose_targets, normalization_from_
 from graspfom.model.targets import TargetConfig, targets_from_candidates
 from graspfom.observation import ObjectCloud
 from graspfom.train.dataset import ObjectSample
+
+T = TypeVar("T")
 
 SCENE_VOXEL = 0.005  # [m] voxel of the other objects' surface samples used for scene collisions
 HAND_REACH = 0.075  # [m] ball around a grasp origin that holds the whole hand (depth <= 0.04, opening <= 0.10)
@@ -59,7 +61,7 @@ class AssetData:
         self._memo: dict[tuple[str, str], Any] = {}
         self.annotator = annotator or AnnotatorConfig()
 
-    def _get(self, kind: str, asset: ObjectAsset, build: Any) -> Any:
+    def _get(self, kind: str, asset: ObjectAsset, build: Callable[[], T]) -> T:
         key = (kind, asset.name)
         if key not in self._memo:
             self._memo[key] = build()
@@ -68,7 +70,7 @@ class AssetData:
     def labels(self, asset: ObjectAsset) -> dict[str, np.ndarray]:
         return self._get("labels", asset, lambda: object_grasp_labels(asset, self.annotator, progress=False))
 
-    def sdf(self, asset: ObjectAsset) -> Any:
+    def sdf(self, asset: ObjectAsset) -> SdfGrid:
         return self._get("sdf", asset, lambda: object_sdf(asset))
 
     def surface(self, asset: ObjectAsset) -> np.ndarray:

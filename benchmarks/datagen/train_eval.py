@@ -17,8 +17,9 @@ from __future__ import annotations
 import argparse
 import json
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Mapping
 
+import gymnasium as gym
 import numpy as np
 
 from benchmarks.metrics.ap import APResult, EvalObject, evaluate_grasps
@@ -43,8 +44,8 @@ class ViewEval:
     recon: list[dict[str, float]]
 
 
-def scene_objects(env: Any, info: dict, obs: dict, cache: dict[str, EvalObject]) -> tuple[list[EvalObject], np.ndarray,
-                                                                                         np.ndarray, list[int]]:
+def scene_objects(env: gym.Env, info: Mapping[str, Any], obs: Mapping[str, np.ndarray], cache: dict[str, EvalObject]
+                  ) -> tuple[list[EvalObject], np.ndarray, np.ndarray, list[int]]:
     """EvalObjects, (n, 4, 4) T_cam_obj and T_cam_world of the on-table objects, and their slots."""
     T_cam_world = invert_transform(camera_pose(obs))
     assets = env.unwrapped.scene_assets
@@ -61,7 +62,7 @@ def scene_objects(env: Any, info: dict, obs: dict, cache: dict[str, EvalObject])
     return objs, np.asarray(poses), T_cam_world, slots
 
 
-def evaluate_view(env: Any, view: int, seed: int, model: GraspFoMPolicy, cache: dict[str, EvalObject]) -> ViewEval:
+def evaluate_view(env: gym.Env, view: int, seed: int, model: GraspFoMPolicy, cache: dict[str, EvalObject]) -> ViewEval:
     """Renders episode ``view`` of ``seed`` and scores the model and the random baseline on it."""
     obs, info = env.reset(seed=seed, options={"episode": view})
     objs, T_cam_obj, T_cam_world, slots = scene_objects(env, info, obs, cache)

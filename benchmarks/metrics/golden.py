@@ -9,10 +9,14 @@ Used by the tests, the CLI test and ``benchmarks/ap_speed.py`` (which runs grasp
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from graspfom.grasp.sdf import SdfGrid
+
+if TYPE_CHECKING:
+    import trimesh
 
 GOLDEN_AP = 0.159968213533
 GOLDEN_SCENE = 100
@@ -35,7 +39,7 @@ def sphere_sdf(radius: float, resolution: float = 0.0015, padding: float = 0.02)
     return SdfGrid(np.sqrt(X**2 + Y**2 + Z**2) - radius, np.full(3, origin), resolution)
 
 
-def sphere_mesh(radius: float):
+def sphere_mesh(radius: float) -> "trimesh.Trimesh":
     """trimesh icosphere (2562 vertices) of the given radius [m]."""
     import trimesh
 

@@ -55,7 +55,8 @@ print("\nRESULT " + json.dumps({"seconds": time.perf_counter() - t}))
 """
 
 
-def random_predictions(rng: np.random.Generator, spheres, per_object: int = 24) -> np.ndarray:
+def random_predictions(rng: np.random.Generator, spheres: tuple[tuple[int, float, tuple[float, float, float]], ...],
+                       per_object: int = 24) -> np.ndarray:
     """Seeded grasps around each sphere: contact lines near the centre, approach from the camera side."""
     groups = []
     for _, radius, centre in spheres:

@@ -27,21 +27,21 @@ import numpy as np  # noqa: E402
 
 from assets.builder import build_asset  # noqa: E402
 from assets.fidelity import hull_fidelity  # noqa: E402
-from assets.sets import load_object_set  # noqa: E402
+from assets.sets import ObjectSet, load_object_set  # noqa: E402
 from assets.types import ObjectAsset  # noqa: E402
 from sim.objects import add_object  # noqa: E402
 
 SCENE_OBJECTS = ("003_cracker_box", "011_banana", "025_mug", "035_power_drill", "013_apple")
 
 
-def fresh_coacd_time(object_set, name: str) -> float:
+def fresh_coacd_time(object_set: ObjectSet, name: str) -> float:
     """Re-runs CoACD on ``name`` into a throwaway cache; returns its wall time [s]."""
     with tempfile.TemporaryDirectory() as tmp:
         cfg = replace(object_set.config, cache_root=Path(tmp), shipped_dir=None)
         return float(build_asset(object_set.source(name), cfg).metadata["coacd_time_s"])
 
 
-def object_table(object_set, rebuild: set[str], samples: int, seed: int) -> None:
+def object_table(object_set: ObjectSet, rebuild: set[str], samples: int, seed: int) -> None:
     rng = np.random.default_rng(seed)
     print(f"{'object':26s} {'id':>3s} {'coacd s':>8s} {'hulls':>5s} {'maxV':>4s} {'vol ratio':>9s} "
           f"{'hull->mesh mm':>14s} {'mesh->hull mm':>14s} {'mass kg':>7s} flag / mass source")

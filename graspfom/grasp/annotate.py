@@ -24,6 +24,7 @@ without the box test.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -32,6 +33,9 @@ from graspfom.errors import ConfigError
 from graspfom.grasp.analytic import Contacts, cone_angles, friction_scores, voxel_downsample
 from graspfom.grasp.gripper import DEFAULT_GRIPPER, GripperGeometry
 from graspfom.grasp.sdf import SdfGrid
+
+if TYPE_CHECKING:
+    from graspfom.grasp.group import GraspGroup
 
 #: μ bins of GraspNet-1B's labels (0.1 is the best grasp).
 LABEL_MUS: tuple[float, ...] = (0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
@@ -288,7 +292,7 @@ def annotate_object(surface_points: npt.ArrayLike, sdf: SdfGrid, config: Annotat
     return {"points": pts.astype(np.float32), "offsets": offsets, "collision": collision, "scores": scores}
 
 
-def labels_to_grasps(labels: dict[str, np.ndarray], max_mu: float = 0.4, object_id: int = -1):
+def labels_to_grasps(labels: dict[str, np.ndarray], max_mu: float = 0.4, object_id: int = -1) -> "GraspGroup":
     """Valid label entries (0 < μ ≤ max_mu, no collision) as a :class:`GraspGroup` in the object frame.
 
     graspnetAPI ``loadGrasp`` rules: score = 1.1 − μ, height 0.02 m, rotation from (−view, angle).

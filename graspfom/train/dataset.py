@@ -1,4 +1,5 @@
-"""The training-set format (sharded npz + ``manifest.json``) and its reader; numpy and json only.
+"""The training-set format (sharded npz + ``manifest.json``) and its reader (numpy and json; the per-point
+targets are :class:`graspfom.model.targets.PointTargets`).
 
 A dataset folder holds ``manifest.json`` and shards ``shard-00000.npz``, ... . One *sample* is one
 object seen in one camera view. Frames: every geometric array is in that view's camera frame (OpenCV,
@@ -44,6 +45,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from graspfom.errors import CacheError
+from graspfom.model.targets import PointTargets
 
 FORMAT = "graspfom-objviews-v1"
 MANIFEST = "manifest.json"
@@ -57,19 +59,13 @@ class DatasetError(CacheError):
 
 
 @dataclass(frozen=True)
-class ObjectSample:
-    """One object in one view (shapes as in the module table, n = its number of points)."""
+class ObjectSample(PointTargets):
+    """One object in one view: its observed points and their :class:`PointTargets` (graspness, quality,
+    affordance, positive, pose, occupancy), shapes as in the module table, n = its number of points."""
 
     points: np.ndarray
     normals: np.ndarray
     rgb: np.ndarray
-    graspness: np.ndarray
-    quality: np.ndarray
-    affordance: np.ndarray
-    positive: np.ndarray
-    pose: np.ndarray
-    occ_points: np.ndarray
-    occ_labels: np.ndarray
     anchor_poses: np.ndarray
     view: int
     object_id: int

@@ -30,6 +30,8 @@ from graspfom.model import (
     MODEL_PRESETS,
     AnchoredDiffusion,
     GraspFoM,
+    ObjectBatch,
+    TargetBatch,
     fit_anchor_bank,
     graspfom_losses,
 )
@@ -52,7 +54,8 @@ class LossModule(nn.Module):
         self.model = model
         self.diffusion = AnchoredDiffusion(model.config)
 
-    def forward(self, batch, targets, generator: torch.Generator):
+    def forward(self, batch: ObjectBatch, targets: TargetBatch,
+                generator: torch.Generator) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         terms = graspfom_losses(self.model, self.diffusion, batch, targets, generator)
         return terms.total, terms.terms
 
