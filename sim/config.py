@@ -16,6 +16,11 @@ from graspfom.grasp import look_rotation, make_transform
 from graspfom.validation import check_choice, check_int, check_number
 
 #: The robots a scene can hold: the Panda arm or the same hand floating on a mocap weld.
+#: The Franka Hand's continuous grasping force [N] (Franka Emika, Franka Hand product data: 70 N continuous,
+#: 140 N maximum): the default squeeze of each finger. Measured paired on 12 objects x 5 poses x 3 oracle grasps
+#: (floating hand): 20 N lifted 86 % (20 slips, the heavy or off-centre grasps: power drill 27 %, sugar box and
+#: mustard bottle 67 %), 70 N lifted 97 % (1 slip).
+PANDA_HAND_FORCE = 70.0
 ROBOT_MODES = ("panda", "floating")
 
 
@@ -151,8 +156,12 @@ class SimConfig:
         depth_noise: None (exact depth, default) or a :class:`DepthNoise`.
         walls: None, or ``(half_x, half_y, height, (cx, cy))`` of a temporary box around the pile [m].
         lift_height: lift after closing [m]; hold_time: hold at the top [s]; shake: shake after holding.
+        tug: the stricter test of Isaac-based labellers (GraspDataGen): after the hold (and shake), the held
+            object is pulled with 1 g × its mass for 0.5 s in each of 5 directions (up, and tilted upward
+            towards ±x and ±y); the attempt succeeds only if the object is still between the fingers
+            (:data:`sim.execute.TUG_DIRECTIONS`). Off by default (the default test is lift + hold).
         success_height: rise above the start an object needs to count as lifted [m].
-        grip_force: bounded squeeze force of each finger [N].
+        grip_force: bounded squeeze force of each finger [N] (default: the Panda hand's, :data:`PANDA_HAND_FORCE`).
         width_margin: extra opening beyond the grasp width before the approach [m].
         pregrasp_distance: stand-off along the approach axis before moving in [m].
         collision_force: normal force [N] of a robot-scene contact, before the fingers close, that voids the attempt.
@@ -176,8 +185,9 @@ class SimConfig:
     lift_height: float = 0.15
     hold_time: float = 1.0
     shake: bool = False
+    tug: bool = False
     success_height: float = 0.10
-    grip_force: float = 20.0
+    grip_force: float = PANDA_HAND_FORCE
     width_margin: float = 0.02
     pregrasp_distance: float = 0.10
     collision_force: float = 30.0
@@ -211,7 +221,7 @@ class SimConfig:
         if self.success_height > self.lift_height:
             raise ConfigError(f"SimConfig.success_height must not exceed lift_height ({self.lift_height}), got "
                               f"{self.success_height!r}")
-        for name in ("shake", "sleep"):
+        for name in ("shake", "tug", "sleep"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"SimConfig.{name} must be a bool, got {getattr(self, name)!r}")
         check_int("SimConfig", "noslip_iterations", self.noslip_iterations, 0, 50)

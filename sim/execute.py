@@ -11,6 +11,8 @@ Stages (shared by the arm and the floating hand; wall-clock seconds of each land
 3. ``pregrasp``: open to width + margin, move from the park pose via a pose above the pre-grasp.
 4. ``approach``: straight along the approach axis (min-jerk).
 5. ``close``: squeeze with the bounded grip force.  6. ``lift``: straight up.  7. ``hold``.  8. ``shake``.
+8b. ``tug`` (``SimConfig.tug``): pulls of 1 g × mass on each grasped object, 0.5 s in each of
+   :data:`TUG_DIRECTIONS` (GraspDataGen's test), the hand still.
 9. ``park``: the robot is teleported out of view (a held object travels with the hand).
 
 :class:`Attempt` moves the hand and times the stages; it touches only the physics (model, data), the
@@ -41,12 +43,17 @@ from sim.config import SimConfig
 from sim.drivers import ArmDriver, FloatingDriver
 from sim.index import SceneIndex
 from sim.outcome import OutcomeJudge, PhysicsMonitor, Verdict
+from sim.robot import SQUEEZE_PAST
 from sim.scene import TABLE_HALF
 from sim.types import AttemptResult, Outcome
 
 APPROACH_WAYPOINTS = 5
 LIFT_WAYPOINTS = 4
 ABOVE_HEIGHT = 0.30
+#: IK tolerance at the ``above`` via point [m], [rad]: the hand only passes through it in free space on its
+#: way to the pre-grasp pose, so it needs no millimetre precision (the pre-grasp pose, the approach line, the
+#: grasp and the lift line keep ``SimConfig.ik_pos_tol`` / ``ik_rot_tol``).
+ABOVE_POS_TOL, ABOVE_ROT_TOL = 0.02, math.radians(5.0)
 CLOSE_TIME = 0.35
 TRANSIT_SPEED = 0.8  # peak: fraction of the Panda's joint speed limits (arm) / m/s (floating)
 APPROACH_SPEED = 0.25  # m/s peak along the approach line
@@ -55,6 +62,13 @@ CHUNK = 25  # physics steps between stability checks when the reference is const
 RECORD_DT = 0.04
 RECORD_SIZE = (480, 360)
 FLIP = np.diag([-1.0, -1.0, 1.0])  # rotation by π about the TCP z (approach) axis
+#: Tug test (GraspDataGen, ``scripts/graspgen/grasp_sim.py``): world directions of the five pulls (up, then
+#: tilted upward towards ±y and ±x: (0, ±2, 1) and (±2, 0, 1) normalised), each applied for TUG_TIME [s] with a
+#: force of TUG_ACCEL [m/s²] × the object's mass at its centre of mass.
+TUG_DIRECTIONS = tuple(tuple(float(c) for c in np.asarray(d) / np.linalg.norm(d))
+                       for d in ((0, 0, 1), (0, 2, 1), (0, -2, 1), (2, 0, 1), (-2, 0, 1)))
+TUG_TIME = 0.5
+TUG_ACCEL = 9.81
 #: Grasp targets (tcp) beyond the table's extent or higher than 1 m are unreachable in both modes [m].
 WORKSPACE_HALF = (TABLE_HALF[0], TABLE_HALF[1], 1.0)
 
@@ -213,8 +227,9 @@ class Attempt:
         refs, res = drv.plan(targets, key[0], cfg.ik_pos_tol, cfg.ik_rot_tol)
         ia, ip, ig = 0, 1, 1 + APPROACH_WAYPOINTS
         residual = {"above": res[ia], "pregrasp": res[ip], "grasp": res[ig], "lift": res[-1]}
-        worst = max(res, key=lambda r: r[0] / cfg.ik_pos_tol + r[1] / cfg.ik_rot_tol)  # lift included
-        ok = worst[0] <= cfg.ik_pos_tol and worst[1] <= cfg.ik_rot_tol
+        worst = max(res[ip:], key=lambda r: r[0] / cfg.ik_pos_tol + r[1] / cfg.ik_rot_tol)  # lift included
+        ok = (worst[0] <= cfg.ik_pos_tol and worst[1] <= cfg.ik_rot_tol
+              and res[ia][0] <= ABOVE_POS_TOL and res[ia][1] <= ABOVE_ROT_TOL)
         stages = {"transit": refs[: ip + 1], "approach": refs[ip: ig + 1], "lift": refs[ig:]}
         return WaypointPlan(stages, residual, ok)
 
@@ -256,8 +271,10 @@ class Attempt:
                 break
         if not best.plan.ok:
             cfg = self.cfg
+            tol = {k: (cfg.ik_pos_tol, cfg.ik_rot_tol) for k in best.plan.residual}
+            tol["above"] = (ABOVE_POS_TOL, ABOVE_ROT_TOL)
             name, (pos, rot) = max(((k, r) for k, r in best.plan.residual.items() if np.isfinite(r[0])),
-                                   key=lambda kr: kr[1][0] / cfg.ik_pos_tol + kr[1][1] / cfg.ik_rot_tol)
+                                   key=lambda kr: kr[1][0] / tol[kr[0]][0] + kr[1][1] / tol[kr[0]][1])
             return self.result(Verdict(Outcome.UNREACHABLE, f"IK residual at the {name} pose {pos * 1e3:.1f} mm / "
                                        f"{math.degrees(rot):.2f} deg exceeds tolerance (both gripper flips tried)"),
                                best)
@@ -282,10 +299,10 @@ class Attempt:
         return None
 
     def grip_and_lift(self, grasp: PreparedGrasp, judge: OutcomeJudge) -> Verdict | None:
-        """Stages ``close``, ``lift``, ``hold`` and ``shake``: the judge's verdict, or None when the physics
+        """Stages ``close``, ``lift``, ``hold``, ``shake`` and ``tug``: the judge's verdict, or None when the physics
         went unstable."""
         cfg, drv, stages = self.cfg, self.drv, grasp.plan.stages
-        self.timed("close", self.run, [stages["approach"][-1]], CLOSE_TIME, gripper=-0.01)
+        self.timed("close", self.run, [stages["approach"][-1]], CLOSE_TIME, gripper=-SQUEEZE_PAST)
         judge.after_close()
         lift = stages["lift"]
         self.timed("lift", self.run, lift, max(0.3, drv.duration(lift, LIFT_SPEED)))
@@ -296,13 +313,30 @@ class Attempt:
             self.timed("hold", self.run, top, cfg.hold_time)
             judge.after_stage("hold")
             judge.details["hold_slip_m"] = judge.hold_slip()
+            judge.details["hold_rot_deg"] = math.degrees(judge.hold_rotation())
         if cfg.shake:
             self.timed("shake", self.run, top, 1.0, shake=True)
             self.timed("shake", self.run, top, 0.25)
             judge.after_stage("shake")
+        if cfg.tug:
+            self.timed("tug", self.tug, top, judge.grasped)
+            judge.after_stage("tug")
         if not self.monitor.ok():
             return None
         return judge.verdict()
+
+    def tug(self, top: list[np.ndarray], slots: set[int]) -> None:
+        """Pulls each object of ``slots`` at its centre of mass along every :data:`TUG_DIRECTIONS` in turn,
+        ``TUG_TIME`` each, with ``TUG_ACCEL`` × its mass, the hand holding ``top``."""
+        d = self.data
+        for direction in TUG_DIRECTIONS:
+            for k in slots:
+                b = self.index.obj_body[k]
+                d.xfrc_applied[b, :3] = TUG_ACCEL * float(self.model.body_subtreemass[b]) * np.asarray(direction)
+            try:
+                self.run(top, TUG_TIME)
+            finally:
+                d.xfrc_applied[:] = 0.0
 
     # ------------------------------------------------------------------ result
     def result(self, verdict: Verdict, grasp: PreparedGrasp | None = None) -> AttemptResult:

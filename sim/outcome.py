@@ -18,6 +18,7 @@ from typing import Mapping, Sequence
 import mujoco
 import numpy as np
 
+from graspfom.grasp import rotation_angle_between
 from sim.drivers import HandDriver
 from sim.index import SceneIndex
 from sim.types import Outcome
@@ -126,6 +127,7 @@ class OutcomeJudge:
         self.lost_stage: str | None = None
         self.details: dict[str, float] = {}
         self._hold_start: dict[int, np.ndarray] = {}
+        self._hold_start_rot: dict[int, np.ndarray] = {}
 
     @classmethod
     def at_rest(cls, data: mujoco.MjData, index: SceneIndex, active: Sequence[int], hand: HandDriver,
@@ -149,13 +151,23 @@ class OutcomeJudge:
         p = self.data.xpos[self.index.obj_body[k]]
         return T_tcp[:3, :3].T @ (p - T_tcp[:3, 3])
 
+    def _rot_in_hand(self, k: int) -> np.ndarray:
+        return self.hand.tcp_pose()[:3, :3].T @ self.data.xmat[self.index.obj_body[k]].reshape(3, 3)
+
     def mark_hold_start(self) -> None:
         """Remembers where the grasped objects sit in the hand (tcp frame) as the hold begins."""
-        self._hold_start = {k: self._in_hand(k) for k in self.grasped & self._between()}
+        held = self.grasped & self._between()
+        self._hold_start = {k: self._in_hand(k) for k in held}
+        self._hold_start_rot = {k: self._rot_in_hand(k) for k in held}
 
     def hold_slip(self) -> float:
         """Largest displacement [m] of a grasped object relative to the tcp since :meth:`mark_hold_start`."""
         return max((float(np.linalg.norm(self._in_hand(k) - p)) for k, p in self._hold_start.items()),
+                   default=float("nan"))
+
+    def hold_rotation(self) -> float:
+        """Largest rotation [rad] of a grasped object relative to the tcp since :meth:`mark_hold_start`."""
+        return max((float(rotation_angle_between(self._rot_in_hand(k), R)) for k, R in self._hold_start_rot.items()),
                    default=float("nan"))
 
     def rises(self) -> dict[int, float]:

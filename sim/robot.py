@@ -53,6 +53,11 @@ ARM_KP = np.array([4500.0, 4500.0, 3500.0, 3500.0, 2000.0, 2000.0, 2000.0])
 ARM_KV = np.array([450.0, 450.0, 350.0, 350.0, 200.0, 200.0, 200.0])
 ARM_JOINTS = tuple(f"joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("finger_left", "finger_right")
+#: How far past closed [m] the gripper servo's closing command (ctrl −SQUEEZE_PAST) reaches, and so the
+#: position error at which its force reaches the grip force when the fingers have closed completely. The
+#: servo gain is chosen from it (kp = 2 · grip_force / SQUEEZE_PAST on the tendon): a closed command
+#: squeezes anything between the pads, however thin, with the full grip force.
+SQUEEZE_PAST = 0.01
 
 
 @dataclass(frozen=True)
@@ -96,8 +101,8 @@ def add_hand(spec: mujoco.MjSpec, parent: mujoco.MjsBody, pos: list[float], quat
     The fingers are slide joints along ±x with range [0, max_opening/2] (q = half opening), tied by a
     joint equality and driven through the fixed tendon ``split`` (mean of both) by the position servo
     ``gripper`` whose force range bounds the squeeze to ``grip_force`` [N] per finger. The servo's
-    control is the half opening [m]; ``ctrlrange`` reaches 1 cm past closed so a closed command still
-    squeezes thin objects.
+    control is the half opening [m]; ``ctrlrange`` reaches :data:`SQUEEZE_PAST` past closed and the gain
+    saturates the force there, so a closed command squeezes even thin objects with ``grip_force``.
     """
     g = gripper
     lay = HandLayout.from_gripper(g)
@@ -129,8 +134,8 @@ def add_hand(spec: mujoco.MjSpec, parent: mujoco.MjsBody, pos: list[float], quat
         tendon.wrap_joint(f"{prefix}{name}", 0.5)
     act = spec.add_actuator(name=f"{prefix}gripper", target=f"{prefix}split",
                             trntype=mujoco.mjtTrn.mjTRN_TENDON)
-    act.set_to_position(kp=4000.0, kv=20.0)
-    act.ctrlrange = [-0.01, g.max_opening / 2]
+    act.set_to_position(kp=2.0 * grip_force / SQUEEZE_PAST, kv=20.0)
+    act.ctrlrange = [-SQUEEZE_PAST, g.max_opening / 2]
     act.ctrllimited = True
     act.forcelimited = True
     # Tendon force F pushes each finger with 0.5 F (coefficients 0.5): F = 2 · grip_force.

@@ -36,6 +36,8 @@ from sim.types import AttemptResult, CameraView, ObjectState, Observation, Outco
 HIDDEN_GROUP = 5
 #: Removed objects wait here (world position of slot k: REMOVED_AT + (k, 0, 0)).
 REMOVED_AT = np.array([5.0, 5.0, -5.0])
+#: Simulated time [s] every object must stay slower than the settle tolerance for a scene to count as at rest.
+SETTLE_WINDOW = 0.2
 #: Above this lowest-point height an object no longer counts as ``on_table`` (it is held or flying) [m].
 ON_TABLE_MAX_HEIGHT = 0.30
 
@@ -198,37 +200,57 @@ class Simulator:
         return v
 
     def settle(self, max_time: float = 2.0, tol: float | None = None) -> float:
-        """Steps until every object moves slower than ``tol`` [m/s] (default ``SimConfig.settle_tol``).
+        """Steps until every object has moved slower than ``tol`` [m/s] (default ``SimConfig.settle_tol``) for
+        :data:`SETTLE_WINDOW` seconds in a row, or ``max_time`` has passed; returns the final max speed.
 
-        Speed is |v| + 0.05 m · |ω|. Checks every 10 steps after a 0.1 s minimum; returns the final max speed.
+        Speed is |v| + 0.05 m · |ω|, checked every 10 steps. One slow instant is not rest: an object just
+        starting to tip off an edge is slow too, and is still accelerating when the window ends.
+        Sleeping is off while settling (every object awake and integrated): a sleeping object reads speed 0,
+        and MuJoCo puts an object to sleep once it has been slow for 10 steps — also an object only just
+        starting to tip off a neighbour, which would then be observed frozen mid-fall and fall when the hand
+        wakes it (measured: a potted-meat can that moved 22 cm as the oracle's first attempt began).
         """
         tol = self.config.settle_tol if tol is None else float(tol)
         if not (np.isfinite(max_time) and max_time >= 0):
             raise ValueError(f"max_time must be a finite time >= 0 s, got {max_time!r}")
         steps = int(round(max_time / self.model.opt.timestep))
-        done, min_steps = 0, int(0.1 / self.model.opt.timestep)
-        speed = float(self.object_speeds().max(initial=0.0))
-        while done < steps:
-            self.step(10)
-            done += 10
+        done, calm, window = 0, 0, int(round(SETTLE_WINDOW / self.model.opt.timestep))
+        opt = self.model.opt
+        flags = opt.enableflags
+        self.wake()
+        opt.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+        try:
             speed = float(self.object_speeds().max(initial=0.0))
-            if done >= min_steps and speed < tol:
-                break
+            while done < steps:
+                self.step(10)
+                done += 10
+                speed = float(self.object_speeds().max(initial=0.0))
+                calm = calm + 10 if speed < tol else 0
+                if calm >= window:
+                    break
+        finally:
+            opt.enableflags = flags
         return speed
 
     def wake(self) -> None:
-        """Wakes every sleeping object (see ``SimConfig.sleep``); they fall asleep again once at rest.
+        """Wakes every object (see ``SimConfig.sleep``) into the same fully awake state, whatever it was: each
+        must then be slow for ``mujoco.mjMINAWAKE`` steps again before it falls asleep.
 
-        Uses MuJoCo's own rule that a tree with an applied force cannot sleep: a force too small to change
-        anything is applied for one kinematics pass (which wakes the islands and updates the sleep arrays).
+        Sleeping trees are woken by one kinematics pass with sleeping disabled (the flag is restored after
+        it); then every tree's countdown is set to its start, −(mjMINAWAKE + 1), as MuJoCo sets it when a tree
+        moves. The same canonical state after snapshots and restores keeps a replay from a snapshot identical.
         """
-        d = self.data
-        if not np.any(d.tree_asleep >= 0):
+        opt, d = self.model.opt, self.data
+        flags = opt.enableflags
+        if not flags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
             return
-        applied = d.qfrc_applied.copy()
-        d.qfrc_applied[:] = np.where(applied == 0.0, 1e-300, applied)
-        mujoco.mj_kinematics(self.model, d)
-        d.qfrc_applied[:] = applied
+        if np.any(d.tree_asleep >= 0):
+            opt.enableflags = flags & ~int(mujoco.mjtEnableBit.mjENBL_SLEEP)
+            try:
+                mujoco.mj_kinematics(self.model, d)
+            finally:
+                opt.enableflags = flags
+        d.tree_asleep[:] = -(mujoco.mjMINAWAKE + 1)
 
     def snapshot(self) -> Snapshot:
         """Full physics state (``mjSTATE_INTEGRATION``) plus removed slots and wall state."""
@@ -257,6 +279,7 @@ class Simulator:
             self.set_walls(snapshot.walls)
         self._held = snapshot.held
         mujoco.mj_forward(m, self.data)
+        self.wake()  # last: mj_forward with sleeping on may move the sleep countdowns
 
     # ------------------------------------------------------------------ state queries
     def object_pose(self, slot: int) -> np.ndarray:
@@ -271,6 +294,20 @@ class Simulator:
         """Lowest collision-vertex height of slot ``slot`` above the table top [m]."""
         T = self.object_pose(slot)
         return float((self._col_verts[slot] @ T[:3, :3].T + T[:3, 3])[:, 2].min())
+
+    def supporting_slots(self) -> dict[int, set[int]]:
+        """Slot → the slots resting on it now: objects in contact whose contact normal is within 60° of
+        vertical, the one with the higher centre of mass resting on the other."""
+        d, idx = self.data, self.index
+        out: dict[int, set[int]] = {}
+        for i in range(d.ncon):
+            a, b = idx.geom_slot[d.contact.geom1[i]], idx.geom_slot[d.contact.geom2[i]]
+            if a < 0 or b < 0 or a == b or abs(d.contact.frame[i, 2]) < 0.5:
+                continue
+            za, zb = d.xipos[idx.obj_body[a], 2], d.xipos[idx.obj_body[b], 2]
+            low, high = (int(a), int(b)) if za < zb else (int(b), int(a))
+            out.setdefault(low, set()).add(high)
+        return out
 
     def object_states(self) -> list[ObjectState]:
         """The state of every slot.
@@ -323,6 +360,15 @@ class Simulator:
         return img
 
     # ------------------------------------------------------------------ grasping
+    def precheck(self, grasp: npt.ArrayLike, T_world_cam: npt.ArrayLike) -> AttemptResult | None:
+        """What :meth:`execute` would return without moving anything (``invalid`` or ``unreachable``: the row,
+        the hand's place, the IK of every waypoint with both gripper flips), or None when it would run.
+
+        Nothing in the scene changes. Raises ``ValueError`` like :meth:`execute`.
+        """
+        ready = Attempt(self.model, self.data, self.driver, self.index, self.config).prepare(grasp, T_world_cam)
+        return ready if isinstance(ready, AttemptResult) else None
+
     def execute(self, grasp: npt.ArrayLike, T_world_cam: npt.ArrayLike, *, record: bool = False) -> AttemptResult:
         """Executes one grasp row (camera frame of ``T_world_cam``): pre-grasp, approach, close, lift, hold,
         optional shake; classifies the outcome; parks the robot. Stages in :mod:`sim.execute`.
