@@ -232,18 +232,22 @@ class GraspGroup:
         return GraspGroup(rows), RotationCheck(error=err, valid=valid)
 
     def nms(self, translation_thresh: float = 0.03, rotation_thresh: float = np.pi / 6) -> "GraspGroup":
-        """Greedy pose NMS as in graspnetAPI (``grasp_nms``); best first.
+        """Greedy pose NMS as in graspnetAPI (``grasp_nms``); best first (see :meth:`nms_indices`)."""
+        return self[self.nms_indices(translation_thresh, rotation_thresh)]
+
+    def nms_indices(self, translation_thresh: float = 0.03, rotation_thresh: float = np.pi / 6) -> np.ndarray:
+        """Indices into this group of the grasps greedy pose NMS keeps (graspnetAPI ``grasp_nms``), best first.
 
         A later grasp is dropped when both ``|t_a − t_b| < translation_thresh`` [m] and the geodesic
         rotation distance ``< rotation_thresh`` [rad] (strict). Width and depth play no part and there
         is no symmetry handling; equal scores keep their input order. Up to :data:`PAIRWISE_NMS_MAX`
         grasps the pairwise matrices are computed at once, above it row by row (same result).
         """
-        group = self.sorted()
-        n = len(group)
+        order = np.argsort(-self.scores, kind="stable")
+        n = len(order)
         if n <= 1:
-            return group
-        t, R = group.translations, group.rotations.reshape(n, 9)
+            return order
+        t, R = self.translations[order], self.rotations[order].reshape(n, 9)
         alive = np.ones(n, dtype=bool)
         if n <= PAIRWISE_NMS_MAX:
             close_t = np.linalg.norm(t[:, None, :] - t[None, :, :], axis=-1) < translation_thresh
@@ -252,7 +256,7 @@ class GraspGroup:
             for i in range(n):
                 if alive[i]:
                     alive[i + 1 :] &= ~suppress[i, i + 1 :]
-            return group[np.nonzero(alive)[0]]
+            return order[alive]
         for i in range(n):
             if not alive[i]:
                 continue
@@ -262,7 +266,7 @@ class GraspGroup:
             close_t = np.linalg.norm(t[rest] - t[i], axis=1) < translation_thresh
             close_r = np.arccos(np.clip((R[rest] @ R[i] - 1.0) / 2.0, -1.0, 1.0)) < rotation_thresh
             alive[rest[close_t & close_r]] = False
-        return group[np.nonzero(alive)[0]]
+        return order[alive]
 
     # ------------------------------------------------------------------ robot TCP
     def tcp_poses(self) -> np.ndarray:
