@@ -1,30 +1,56 @@
 """Oracle: the best collision-free, top-reachable grasp from the annotator's labels at the true poses.
 
-The ceiling every model is compared with. It reads ground truth from the env (object poses and assets),
-never the image: for each object still in the scene it takes the GraspNet-style labels of
-``assets.sdf.object_grasp_labels`` (force-closure μ ≤ ``max_mu``, no self-collision), moves them to the
-true pose, keeps grasps whose approach is within ``max_tilt`` of straight down (what the arm and the
-overhead camera reach), tests the ``candidates`` best of them for collisions of the *physical* hand
-along its whole approach (:func:`graspfom.grasp.approach_check.approach_collides`, with the opening margin
-and approach distance of the env's own ``SimConfig``) against every object and the table, and ranks the
-survivors by label score (1.1 − μ) plus ``tilt_weight`` · cos(tilt).
+The ceiling every model is compared with. It reads ground truth from the env (object poses, assets and
+which object rests on which), never the image: for each object still in the scene it takes the
+GraspNet-style labels of ``assets.sdf.object_grasp_labels`` (force-closure μ ≤ ``max_mu``, no
+self-collision), moves them to the true pose, keeps grasps whose approach is within ``max_tilt`` of
+straight down (what the arm and the overhead camera reach), tests them best first for collisions of the
+*physical* hand along its whole approach, fingers opened by the env's own width margin: against the table
+top exactly, kept ``table_clearance`` above it (:func:`graspfom.grasp.approach_check.approach_below_plane`),
+and against surface samples of every object, kept ``clearance`` away from them
+(:func:`graspfom.grasp.approach_check.approach_collides`); and
+ranks the survivors (:class:`OracleConfig` documents the score):
+
+- label quality (1.1 − μ) plus ``tilt_weight`` · cos(tilt);
+- minus ``torque_weight`` · the gravity torque about the closing axis in units of the object's weight
+  times 1 cm (an off-centre grasp is held against rotation only by the pads' torsional friction);
+- minus ``load_weight`` for an object another object rests on (lifting it lifts both: ``multiple``).
+
+Then the best ``reach_checks`` grasps are checked in order as the env would check them before moving
+(:meth:`sim.Simulator.precheck`: the hand's place and the arm's IK at every waypoint); those it would
+report ``unreachable`` are dropped until one passes.
+
+Memory within an episode: when the scene is unchanged since the oracle's last top grasp (its object
+still on the table at the same pose), that grasp failed; it and grasps near it on that object
+(:data:`REPEAT_RADIUS`, :data:`REPEAT_ANGLE`, either finger order) are never proposed again while the
+object stays put.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Mapping
 
 import gymnasium as gym
+
 import numpy as np
 
 from assets.types import ObjectAsset
 from benchmarks.policies.approach_filter import MAX_APPROACH_TILT_DEG
-from graspfom.grasp import GraspGroup, invert_transform, transform_points
+from graspfom.grasp import GraspGroup, invert_transform, rotation_angle_between, transform_points
 from graspfom.grasp.annotate import labels_to_grasps
-from graspfom.grasp.approach_check import approach_collides
+from graspfom.grasp.approach_check import approach_below_plane, approach_collides
 from graspfom.observation import camera_pose
 from graspfom.policy import PolicyOutput
+
+GRAVITY = 9.81
+#: A failed grasp bans the grasps of its object within this distance [m] and rotation [rad] of it.
+REPEAT_RADIUS = 0.01
+REPEAT_ANGLE = float(np.deg2rad(20.0))
+#: An object counts as not moved when its pose changed by less than this [m] / [rad].
+UNMOVED_POS, UNMOVED_ROT = 1e-3, float(np.deg2rad(1.0))
+#: Lever arm [m] of the torque unit: the weight of the object 1 cm off the closing axis.
+TORQUE_UNIT_ARM = 0.01
 
 
 @dataclass(frozen=True)
@@ -32,25 +58,83 @@ class OracleConfig:
     """Attributes:
     max_mu: largest friction coefficient a label may need.
     max_tilt: largest angle between the approach and world −z [rad].
-    candidates: best label grasps per object that are collision-tested.
-    tilt_weight: weight of cos(tilt) in the ranking.
-    table_spacing: spacing of the synthetic table points [m].
+    candidates: label grasps per object collision-tested in one batch (best first).
+    max_batches: batches tested per object at most, until ``max_grasps`` are free.
+    tilt_weight: weight of cos(tilt) in the score.
+    torque_weight: score penalty per unit of gravity torque about the closing axis (the object's weight
+        with a 1 cm lever arm), capped at ``max_torque_units`` units.
+    max_torque_units: cap of the torque term.
+    load_weight: score penalty of an object that another object rests on.
+    clearance: distance [m] every part of the hand keeps from the objects' surface samples on its way in
+        (covers the samples' spacing: MuJoCo collides with the hulls, which the samples only approximate).
+    table_clearance: distance [m] the swept hand keeps above the table top (the plane test is exact; this
+        covers the hand's tracking lag on its way in).
+    surface_samples: points sampled on each object's surface for the collision test.
     max_grasps: length of the returned list.
+    avoid_repeats: never propose again a grasp that failed on its unchanged object (module docstring).
+    reach_checks: best grasps checked for reachability (IK) at most; 0 skips the check.
     """
 
     max_mu: float = 0.4
     max_tilt: float = float(np.deg2rad(MAX_APPROACH_TILT_DEG))
     candidates: int = 400
+    max_batches: int = 8
     tilt_weight: float = 0.3
-    table_spacing: float = 0.005
+    torque_weight: float = 0.0
+    max_torque_units: float = 10.0
+    load_weight: float = 0.0
+    clearance: float = 0.003
+    table_clearance: float = 0.001
+    surface_samples: int = 4000
     max_grasps: int = 50
+    avoid_repeats: bool = True
+    reach_checks: int = 8
 
 
-def _table_points(centre: np.ndarray, spacing: float, half: float = 0.3) -> np.ndarray:
-    g = np.arange(-half, half + 1e-9, spacing)
-    xx, yy = np.meshgrid(g + centre[0], g + centre[1])
-    pts = [np.stack([xx.ravel(), yy.ravel(), np.full(xx.size, z)], axis=1) for z in (0.0, -0.01)]
-    return np.concatenate(pts)
+@dataclass(frozen=True)
+class OracleCandidates:
+    """The oracle's ranked, collision-free grasps of one observation (world frame), with what ranked them.
+
+    Attributes:
+        grasps: world-frame grasps, best first; ``object_ids`` hold the scene slot.
+        mu: the label's friction coefficient. tilt: approach angle from world −z [rad].
+        torque: gravity torque about the closing axis through the contact centre [N m].
+        loaded: another object rests on the grasped one.
+        reasons: slot + 1 → why an object has no candidate.
+    """
+
+    grasps: GraspGroup
+    mu: np.ndarray
+    tilt: np.ndarray
+    torque: np.ndarray
+    loaded: np.ndarray
+    reasons: dict[int, str] = field(default_factory=dict)
+
+
+def gravity_torque(grasps: GraspGroup, com_world: np.ndarray, mass: float) -> np.ndarray:
+    """(N,) |torque| [N m] of the object's weight about each grasp's closing axis through its contact centre.
+
+    Contact centre: the grasp origin moved ``depth`` along the approach (where the label's contacts lie).
+    """
+    centre = grasps.translations + grasps.depths[:, None] * grasps.approaches
+    lever = np.asarray(com_world, dtype=np.float64)[None] - centre
+    weight = np.array([0.0, 0.0, -mass * GRAVITY])
+    closing = grasps.rotations[:, :, 1]
+    return np.abs(np.einsum("nj,nj->n", np.cross(lever, weight), closing))
+
+
+def _same_pose(A: np.ndarray, B: np.ndarray) -> bool:
+    return bool(np.linalg.norm(A[:3, 3] - B[:3, 3]) < UNMOVED_POS
+                and rotation_angle_between(A[:3, :3], B[:3, :3]) < UNMOVED_ROT)
+
+
+def near_grasps(grasps: GraspGroup, T_ref: np.ndarray, radius: float, angle: float) -> np.ndarray:
+    """(N,) bool: grasp pose within ``radius`` [m] and ``angle`` [rad] of ``T_ref`` (4, 4), either finger order."""
+    close = np.linalg.norm(grasps.translations - T_ref[:3, 3], axis=1) < radius
+    R_ref = T_ref[:3, :3]
+    flip = R_ref @ np.diag([1.0, -1.0, -1.0])  # the same hand with its fingers swapped
+    ang = np.minimum(rotation_angle_between(grasps.rotations, R_ref), rotation_angle_between(grasps.rotations, flip))
+    return close & (ang < angle)
 
 
 class OraclePolicy:
@@ -64,9 +148,13 @@ class OraclePolicy:
         self.sim_config = self.env.sim_config  # the execution margins the hand will use
         self._labels: dict[str, GraspGroup] = {}
         self._surface: dict[str, np.ndarray] = {}
+        self._last: tuple[int, np.ndarray, np.ndarray] | None = None  # slot, T_obj_grasp, T_world_obj
+        self._failed: dict[int, tuple[np.ndarray, list[np.ndarray]]] = {}  # slot → (T_world_obj, T_obj_grasp list)
 
     def reset(self, rng: np.random.Generator) -> None:
         self._rng = rng
+        self._last = None
+        self._failed = {}
 
     def _object_data(self, asset: ObjectAsset) -> tuple[GraspGroup, np.ndarray]:
         if asset.name not in self._labels:
@@ -74,41 +162,116 @@ class OraclePolicy:
 
             labels = object_grasp_labels(asset, progress=False)
             self._labels[asset.name] = labels_to_grasps(labels, max_mu=self.config.max_mu)
-            self._surface[asset.name] = surface_samples(asset, 2000)
+            self._surface[asset.name] = surface_samples(asset, self.config.surface_samples)
         return self._labels[asset.name], self._surface[asset.name]
 
-    def __call__(self, obs: Mapping[str, np.ndarray]) -> PolicyOutput:
+    def _remember_failure(self, poses: Mapping[int, np.ndarray]) -> None:
+        """Books the last top grasp as failed when its object is still there, unmoved."""
+        for slot in [k for k, (T, _) in self._failed.items() if k not in poses or not _same_pose(T, poses[k])]:
+            del self._failed[slot]  # the object moved or left: its failures no longer apply
+        if self._last is None or not self.config.avoid_repeats:
+            return
+        slot, T_obj_grasp, T_then = self._last
+        self._last = None
+        if slot in poses and _same_pose(T_then, poses[slot]):
+            self._failed.setdefault(slot, (poses[slot], []))[1].append(T_obj_grasp)
+
+    def _not_repeated(self, slot: int, grasps_obj: GraspGroup) -> np.ndarray:
+        keep = np.ones(len(grasps_obj), dtype=bool)
+        for T in self._failed.get(slot, (None, []))[1]:
+            keep &= ~near_grasps(grasps_obj, T, REPEAT_RADIUS, REPEAT_ANGLE)
+        return keep
+
+    def _free(self, grasps: GraspGroup, points: np.ndarray) -> np.ndarray:
+        """(N,) bool: collision-free along the approach, tested best first in batches of ``candidates``
+        until ``max_grasps`` are free or ``max_batches`` batches were tested (the rest count as untested:
+        False)."""
         cfg = self.config
-        T_world_cam = camera_pose(obs)
-        states = [s for s in self.env.sim.object_states() if s.on_table and not s.removed]
+        free = np.zeros(len(grasps), dtype=bool)
+        for b in range(cfg.max_batches):
+            lo, hi = b * cfg.candidates, min((b + 1) * cfg.candidates, len(grasps))
+            if lo >= hi or free.sum() >= cfg.max_grasps:
+                break
+            batch, sc = grasps[lo:hi], self.sim_config
+            hits = approach_below_plane(batch, sc.width_margin, sc.pregrasp_distance, clearance=cfg.table_clearance)
+            test = np.nonzero(~hits)[0]
+            if len(test):
+                hits[test] = approach_collides(points, batch[test], sc.width_margin, sc.pregrasp_distance,
+                                               clearance=cfg.clearance)
+            free[lo:hi] = ~hits
+        return free
+
+    def _reachable_from(self, grasps: GraspGroup) -> int:
+        """Index of the first of ``grasps`` (world frame) the env would execute, among the first
+        ``reach_checks``; 0 when none of them is (the list is then kept whole) or the check is off."""
+        sim = self.env.sim
+        for i in range(min(self.config.reach_checks, len(grasps))):
+            if sim.precheck(grasps.array[i], np.eye(4)) is None:
+                return i
+        return 0
+
+    def candidates(self) -> OracleCandidates:
+        """The ranked collision-free grasps of the current scene (world frame)."""
+        cfg = self.config
+        sim = self.env.sim
+        states = [s for s in sim.object_states() if s.on_table and not s.removed]
+        poses = {s.slot: s.T_world_obj for s in states}
+        self._remember_failure(poses)
         assets = self.env.scene_assets
         data = {s.slot: self._object_data(assets[s.slot]) for s in states}
         clouds = {s.slot: transform_points(s.T_world_obj, data[s.slot][1]) for s in states}
-        table = _table_points(np.zeros(2), cfg.table_spacing)  # the table top, world z = 0
-        groups, reasons = [], {}
+        supports = sim.supporting_slots()
+        parts: list[tuple[GraspGroup, np.ndarray, np.ndarray, np.ndarray]] = []
+        reasons: dict[int, str] = {}
         for s in states:
             grasps = data[s.slot][0]
             if len(grasps) == 0:
                 reasons[s.slot + 1] = "no label grasp with force closure"
                 continue
-            world = grasps.transformed(s.T_world_obj)
-            cos_tilt = -world.approaches[:, 2]
-            top = world[cos_tilt >= np.cos(cfg.max_tilt)]
+            fresh = self._not_repeated(s.slot, grasps)
+            if not fresh.any():
+                reasons[s.slot + 1] = "every label grasp near one that failed on this unchanged object"
+                continue
+            world = grasps[fresh].transformed(s.T_world_obj)
+            top = world[-world.approaches[:, 2] >= np.cos(cfg.max_tilt)]
             if len(top) == 0:
                 reasons[s.slot + 1] = "no label grasp approaches from above"
                 continue
-            rank = top.scores + cfg.tilt_weight * -top.approaches[:, 2]
-            top = top.with_scores(rank).sorted()[: cfg.candidates]
-            near = np.concatenate(list(clouds.values()) + [table])
-            centre = s.T_world_obj[:3, 3]
-            near = near[np.linalg.norm(near[:, :2] - centre[:2], axis=1) < 0.25]
-            collides = approach_collides(near, top, self.sim_config.width_margin, self.sim_config.pregrasp_distance)
-            free = top[~collides]
-            if len(free) == 0:
-                reasons[s.slot + 1] = "every top grasp's approach collides with the scene"
+            asset = assets[s.slot]
+            com = s.T_world_obj[:3, :3] @ asset.com + s.T_world_obj[:3, 3]
+            mu = 1.1 - top.scores  # labels_to_grasps scores a label 1.1 - mu
+            torque = gravity_torque(top, com, asset.mass)
+            units = np.minimum(torque / (asset.mass * GRAVITY * TORQUE_UNIT_ARM), cfg.max_torque_units)
+            loaded = bool(supports.get(s.slot))
+            rank = (top.scores + cfg.tilt_weight * -top.approaches[:, 2] - cfg.torque_weight * units
+                    - cfg.load_weight * float(loaded))
+            order = np.argsort(-rank, kind="stable")
+            top, mu, torque = top[order].with_scores(rank[order]), mu[order], torque[order]
+            near = np.concatenate(list(clouds.values()))
+            near = near[np.linalg.norm(near[:, :2] - s.T_world_obj[:2, 3], axis=1) < 0.25]
+            free = self._free(top, near)
+            if not free.any():
+                tested = min(len(top), cfg.max_batches * cfg.candidates)
+                reasons[s.slot + 1] = f"the approach of every tested top grasp ({tested}) collides with the scene"
                 continue
-            groups.append(free.with_object_ids(s.slot))
-        if not groups:
-            return PolicyOutput(GraspGroup(), reasons=reasons or {0: "no object on the table"})
-        ranked = GraspGroup.concatenate(groups).sorted().nms()[: cfg.max_grasps]
-        return PolicyOutput(ranked.transformed(invert_transform(T_world_cam)), reasons=reasons)
+            parts.append((top[free].with_object_ids(s.slot), mu[free], torque[free], np.full(int(free.sum()), loaded)))
+        if not parts:
+            empty = np.zeros(0)
+            return OracleCandidates(GraspGroup(), empty, empty, empty, empty.astype(bool),
+                                    reasons=reasons or {0: "no object on the table"})
+        grasps = GraspGroup.concatenate([p[0] for p in parts])
+        mu, torque, loaded = (np.concatenate([p[i] for p in parts]) for i in (1, 2, 3))
+        keep = grasps.nms_indices()[: cfg.max_grasps]
+        keep = keep[self._reachable_from(grasps[keep]):]
+        grasps = grasps[keep]
+        tilt = np.arccos(np.clip(-grasps.approaches[:, 2], -1.0, 1.0))
+        return OracleCandidates(grasps, mu[keep], tilt, torque[keep], loaded[keep].astype(bool), reasons)
+
+    def __call__(self, obs: Mapping[str, np.ndarray]) -> PolicyOutput:
+        T_world_cam = camera_pose(obs)
+        cand = self.candidates()
+        if len(cand.grasps):
+            slot = int(cand.grasps.object_ids[0])
+            T_world_obj = self.env.sim.object_pose(slot)
+            self._last = (slot, invert_transform(T_world_obj) @ cand.grasps.poses[0], T_world_obj)
+        return PolicyOutput(cand.grasps.transformed(invert_transform(T_world_cam)), reasons=cand.reasons)

@@ -27,15 +27,17 @@ from assets.cache import atomic_write_bytes
 from benchmarks.run.rows import AttemptRow, EpisodeRow, attempt_rows, episode_rows
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """``value`` with numpy arrays/scalars as lists/numbers, str enums as their value and non-finite floats
+    as None (what ``json.dumps`` writes as ``null``)."""
     if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return jsonable(value.tolist())
     if isinstance(value, np.generic):
-        return _jsonable(value.item())
+        return jsonable(value.item())
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if hasattr(value, "value") and isinstance(getattr(value, "value"), str):  # str Enums
@@ -45,7 +47,7 @@ def _jsonable(value: Any) -> Any:
 
 def config_hash(config: Mapping[str, Any]) -> str:
     """16-hex-digit sha256 of the canonical JSON of ``config``."""
-    text = json.dumps(_jsonable(config), sort_keys=True, separators=(",", ":"))
+    text = json.dumps(jsonable(config), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -63,7 +65,7 @@ def read_jsonl(path: Path) -> list[dict[str, Any]]:
 
 
 def _write_jsonl(path: Path, rows: Iterable[Mapping]) -> None:
-    atomic_write_bytes(path, "".join(json.dumps(_jsonable(r)) + "\n" for r in rows).encode())
+    atomic_write_bytes(path, "".join(json.dumps(jsonable(r)) + "\n" for r in rows).encode())
 
 
 class RunStore:
@@ -80,7 +82,7 @@ class RunStore:
     def __init__(self, out: str | os.PathLike, config: Mapping[str, Any]) -> None:
         self.out = Path(out)
         self.out.mkdir(parents=True, exist_ok=True)
-        self.config = _jsonable(dict(config))
+        self.config = jsonable(dict(config))
         self.config_hash = config_hash(self.config)
         cfg_path = self.out / "config.json"
         if cfg_path.exists():
@@ -135,7 +137,7 @@ class RunStore:
         for path, rows in ((self.attempts_path, typed_attempts), (self.episodes_path, [typed_episode])):
             with open(path, "a") as f:
                 for row in rows:
-                    f.write(json.dumps(_jsonable(row.to_json())) + "\n")
+                    f.write(json.dumps(jsonable(row.to_json())) + "\n")
                 f.flush()
                 os.fsync(f.fileno())
         self._done.add((typed_episode.key.seed, typed_episode.key.episode))
@@ -147,4 +149,4 @@ class RunStore:
         return episode_rows(read_jsonl(self.episodes_path))
 
     def write_summary(self, summary: Mapping[str, Any]) -> None:
-        atomic_write_bytes(self.out / "summary.json", json.dumps(_jsonable(summary), indent=2).encode())
+        atomic_write_bytes(self.out / "summary.json", json.dumps(jsonable(summary), indent=2).encode())
