@@ -159,6 +159,7 @@ def build_asset(source: ObjectSource, config: BuildConfig | None = None,
         "coacd_time_s": hulls.coacd_time_s,
         "mass_source": props.mass_source,
         "inertia_source": props.inertia_source,
+        "shipped_dir": str(config.shipped_dir) if config.shipped_dir is not None else None,
     }
     return ObjectAsset(
         name=source.name, graspnet_id=source.graspnet_id, visual=mesh, collision=hulls.parts,

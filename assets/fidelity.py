@@ -48,6 +48,7 @@ class Fidelity:
     mesh_to_hull_mean_mm: float
     mesh_to_hull_p95_mm: float
     fills_concavity: bool
+    hausdorff_mm: float = float("nan")
 
 
 def sample_surface(mesh: MeshData, count: int, rng: np.random.Generator) -> np.ndarray:
@@ -170,4 +171,5 @@ def hull_fidelity(name: str, mesh: MeshData, parts: tuple[MeshData, ...], rng: n
         hull_to_mesh_mean_mm=float(h2m.mean()), hull_to_mesh_p95_mm=p95,
         mesh_to_hull_mean_mm=float(m2h.mean()), mesh_to_hull_p95_mm=float(np.percentile(m2h, 95)),
         fills_concavity=bool(ratio > FILL_VOLUME_RATIO or p95 > FILL_DISTANCE_MM),
+        hausdorff_mm=float(max(h2m.max(initial=0.0), m2h.max(initial=0.0))),
     )
