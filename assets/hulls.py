@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import asdict, dataclass
+import logging
+from dataclasses import asdict, dataclass, replace
 from importlib import metadata
 from pathlib import Path
 from typing import Callable
@@ -29,6 +30,7 @@ from assets.mesh import REPAIR_VERSION
 from assets.types import MeshData
 
 HULL_KIND = "hulls"
+log = logging.getLogger(__name__)
 #: Parts smaller than this [m^3] (1 mm^3) are dropped: MuJoCo rejects degenerate hulls.
 MIN_PART_VOLUME = 1e-9
 
@@ -59,6 +61,15 @@ class CoacdParams:
             CoACD and gets its own convex hull (vertex-capped to ``max_ch_vertex``) as its one part.
             Near-convex scans (fruit, balls) cost CoACD 1-7 minutes (preprocess "on") for one part.
             Set it above 1 to always run CoACD. Not passed to CoACD.
+        refine_volume_ratio: a watertight mesh whose parts hold more than this times its volume has
+            concavities filled (a bowl's inside, a mug's cavity): it is decomposed again with
+            ``refine_threshold`` and no cap on the parts (``assets.fidelity.FILL_VOLUME_RATIO``). None: never.
+        refine_threshold: the concavity threshold of that second decomposition.
+
+    The refinement exists because the hulls are what MuJoCo collides with while labels, AP and policies see
+    the true mesh: with the first parameters the bowl's 16 parts held 5.3x its volume (hull surface up to
+    10.7 mm off the scan), so a finger placed inside its rim hit solid hull; refined (88 parts, 131 s) they
+    hold 2.0x with the hull surface within 2.4 mm of the scan.
     """
 
     threshold: float = 0.05
@@ -73,6 +84,8 @@ class CoacdParams:
     max_ch_vertex: int = 64
     seed: int = 0
     convex_solidity: float = 0.975
+    refine_volume_ratio: float | None = 1.25
+    refine_threshold: float = 0.03
 
     def __post_init__(self) -> None:
         if not 0.01 <= self.threshold <= 1.0:
@@ -85,14 +98,23 @@ class CoacdParams:
             raise ValueError(f"CoacdParams.max_ch_vertex must be >= 4, got {self.max_ch_vertex}")
         if self.seed < 0:
             raise ValueError(f"CoacdParams.seed must be >= 0, got {self.seed}")
+        if self.refine_volume_ratio is not None and not self.refine_volume_ratio >= 1.0:
+            raise ValueError(f"CoacdParams.refine_volume_ratio must be >= 1 or None, got {self.refine_volume_ratio}")
+        if not 0.01 <= self.refine_threshold <= 1.0:
+            raise ValueError(f"CoacdParams.refine_threshold must be in [0.01, 1], got {self.refine_threshold}")
         if not self.convex_solidity > 0:
             raise ValueError(f"CoacdParams.convex_solidity must be > 0, got {self.convex_solidity}")
 
     def coacd_kwargs(self) -> dict:
         """The keyword arguments for ``coacd.run_coacd``."""
         kwargs = asdict(self)
-        kwargs.pop("convex_solidity")
+        for name in ("convex_solidity", "refine_volume_ratio", "refine_threshold"):
+            kwargs.pop(name)
         return kwargs
+
+    def refined(self) -> "CoacdParams":
+        """The parameters of the second decomposition of a mesh whose parts fill its concavities."""
+        return replace(self, threshold=self.refine_threshold, max_convex_hull=-1, refine_volume_ratio=None)
 
 
 def coacd_version() -> str:
@@ -153,6 +175,18 @@ def run_coacd(mesh: MeshData, params: CoacdParams, name: str, source: str) -> li
     shortcut = convex_shortcut(mesh, params)
     if shortcut is not None:
         return [shortcut]
+    parts = _decompose(mesh, params, name, source)
+    if params.refine_volume_ratio is not None:
+        tm = trimesh.Trimesh(np.array(mesh.vertices), np.array(mesh.faces), process=False)
+        hull_volume = sum(abs(trimesh.Trimesh(p.vertices, p.faces, process=False).volume) for p in parts)
+        if tm.is_watertight and hull_volume > params.refine_volume_ratio * abs(tm.volume):
+            log.info("object %r: %d parts hold %.2fx the mesh volume; decomposing again at threshold %.3g",
+                     name, len(parts), hull_volume / abs(tm.volume), params.refine_threshold)
+            parts = _decompose(mesh, params.refined(), name, source)
+    return parts
+
+
+def _decompose(mesh: MeshData, params: CoacdParams, name: str, source: str) -> list[MeshData]:
     import coacd
 
     coacd.set_log_level("error")

@@ -5,6 +5,7 @@
     graspfom-bench compare runs/A runs/B
     graspfom-bench report runs/A runs/B --out runs/report
     graspfom-bench eval-graspnet --root /data/graspnet --dump dump/ --camera realsense --split test_seen
+    graspfom-bench calibrate --object-set ycb --robot floating --poses 5 --grasps 3 --piles 20 --out runs/calib
 
 ``eval-graspnet`` (also installed as ``graspfom-eval-graspnet``) prints AP, AP_0.8 and AP_0.4 (×100, as
 papers report) per split of the evaluated scenes and over all of them; ``--json`` prints one JSON object
@@ -191,6 +192,35 @@ def cmd_eval_graspnet(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """How far the oracle gets here, object by object (benchmarks.calibration)."""
+    from benchmarks.calibration.run import run_calibration
+    from benchmarks.calibration.singulated import CalibrationConfig
+
+    sim_options = _env_kwargs(args.sim_option)
+    if args.tug:
+        sim_options["tug"] = True
+    cfg = CalibrationConfig(object_set=args.object_set, objects=tuple(args.objects) if args.objects else None,
+                            robot=args.robot, poses=args.poses, grasps=args.grasps, seed=args.seed,
+                            sim_options=sim_options, oracle=parse_overrides(args.override))
+    md = run_calibration(cfg, args.out, piles=args.piles, workers=args.workers,
+                         progress=lambda name: print(f"calibrated {name}", file=sys.stderr))
+    print(md.read_text())
+    return 0
+
+
+def cmd_physical_labels(args: argparse.Namespace) -> int:
+    """Physics-validated labels of an object set (benchmarks.calibration.labels): build, then optionally ship."""
+    from benchmarks.calibration.labels import build_set, ship_set
+
+    build_set(args.object_set, args.objects, workers=args.workers,
+              progress=lambda n, g, t: print(f"{n}: {g} validated grasps, {t} lifted through the tug", flush=True))
+    if args.ship:
+        for path in ship_set(args.object_set, args.ship):
+            print(f"shipped {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="graspfom-bench", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -214,6 +244,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--video", type=int, default=0, metavar="N", help="also record videos of the first N episodes")
     p.set_defaults(func=cmd_report)
+    p = sub.add_parser("calibrate", help="how far the oracle gets here, object by object (singulated + piles)")
+    p.add_argument("--object-set", default="ycb")
+    p.add_argument("--objects", nargs="+", default=None, help="names to calibrate (default: the whole set)")
+    p.add_argument("--robot", choices=["floating", "panda"], default="floating")
+    p.add_argument("--poses", type=int, default=5, help="stable poses per object")
+    p.add_argument("--grasps", type=int, default=3, help="best oracle grasps executed per pose")
+    p.add_argument("--piles", type=int, default=0, help="also run the oracle on this many Clutter-v0 episodes")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tug", action="store_true", help="also run the tug test (both verdicts are reported)")
+    p.add_argument("--sim-option", action="append", default=[], metavar="KEY=VALUE", help="SimConfig field")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--out", required=True)
+    p.add_argument("override", nargs="*", metavar="KEY=VALUE", help="oracle config overrides")
+    p.set_defaults(func=cmd_calibrate)
+    p = sub.add_parser("physical-labels", help="build (and ship) physics-validated grasp labels of an object set")
+    p.add_argument("--object-set", default="ycb")
+    p.add_argument("--objects", nargs="+", default=None)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--ship", default=None, metavar="DIR", help="then copy them to DIR (assets/data/ycb/labels)")
+    p.set_defaults(func=cmd_physical_labels)
     p = sub.add_parser("eval-graspnet", help="GraspNet-1B AP of a dump folder (graspnetAPI's exact numbers)")
     _add_eval_graspnet_args(p)
     p.set_defaults(func=cmd_eval_graspnet, prog="graspfom-bench eval-graspnet")

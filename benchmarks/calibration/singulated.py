@@ -6,6 +6,10 @@ label grasps there (:meth:`benchmarks.policies.oracle.OraclePolicy.candidates`);
 executed one by one, each from the same snapshot of the settled scene. Each attempt gives one row; a pose
 without any candidate gives one row with outcome ``no_grasp``.
 
+With ``sim_options={"tug": True}`` each attempt runs the tug test after the hold and its row gives both
+verdicts: ``outcome`` under the default test (a grasp that kept the object through the hold but lost it to
+a tug is a ``success`` there) and ``tug_outcome`` under the stricter one.
+
 Rows are written per object (``objects/<name>.jsonl``, atomically, once the object is done), so an
 interrupted calibration resumes with the objects it has not finished.
 """
@@ -24,6 +28,9 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from graspfom.errors import ConfigError
+
+#: Reason of a ``slipped`` attempt that lost the object only in the tug test (it held through the hold).
+LOST_IN_TUG = "lost during tug"
 
 #: Outcome columns of the per-object table, in order (``no_grasp``: the oracle had no candidate).
 OUTCOMES = ("success", "slipped", "empty", "multiple", "collision", "unreachable", "invalid", "no_grasp")
@@ -114,8 +121,13 @@ def calibrate_object(cfg: CalibrationConfig, name: str) -> list[dict[str, Any]]:
                 centre = g.translations[0] + g.depths[0] * g.approaches[0]
                 res = sim.execute(g.array[0], np.eye(4))  # a world-frame row: the identity camera
                 det = res.details
+                outcome, tug = res.outcome.value, {}
+                if sim.config.tug:
+                    tug = {"tug_outcome": outcome}
+                    if res.outcome.value == "slipped" and res.reason == LOST_IN_TUG:
+                        outcome = "success"
                 rows.append(_row(
-                    name, asset.graspnet_id, pose, rank, outcome=res.outcome.value, reason=res.reason,
+                    name, asset.graspnet_id, pose, rank, outcome=outcome, reason=res.reason, **tug,
                     mu=float(cand.mu[rank]), tilt_deg=math.degrees(float(cand.tilt[rank])),
                     torque_nm=float(cand.torque[rank]), com_offset_mm=1e3 * float(np.linalg.norm(com - centre)),
                     width_mm=1e3 * float(g.widths[0]), depth_mm=1e3 * float(g.depths[0]), mass=asset.mass,

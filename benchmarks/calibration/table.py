@@ -41,6 +41,8 @@ def object_table(rows: Iterable[Mapping[str, Any]], fidelity: Mapping[str, Mappi
         row = {"object": name, "attempts": attempts, **{o: counts[o] for o in OUTCOMES},
                "success_rate": counts["success"] / attempts if attempts else float("nan"),
                "success_low": iv.low if iv else float("nan"), "success_high": iv.high if iv else float("nan"),
+               "tug_success_rate": (sum(r.get("tug_outcome") == "success" for r in executed) / attempts
+                                    if attempts and any("tug_outcome" in r for r in executed) else float("nan")),
                "mu": _mean(executed, "mu"), "torque_nm": _mean(executed, "torque_nm"),
                "com_offset_mm": _mean(executed, "com_offset_mm"), "mass": _mean(rs, "mass")}
         fid = (fidelity or {}).get(name)
@@ -56,14 +58,16 @@ def _f(v: float, digits: int = 1) -> str:
 
 def markdown_table(table: Sequence[Mapping[str, Any]]) -> str:
     """The per-object table as GitHub markdown."""
-    head = ["object", "attempts", "success % [95 % CI]", *OUTCOMES[1:], "μ", "torque N·m", "COM offset mm",
-            "hull/mesh vol", "Hausdorff mm"]
+    tug = any(np.isfinite(r["tug_success_rate"]) for r in table)
+    head = ["object", "attempts", "success % [95 % CI]", *(["with tug %"] if tug else []), *OUTCOMES[1:], "μ",
+            "torque N·m", "COM offset mm", "hull/mesh vol", "Hausdorff mm"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in table:
         name = f"**{r['object']}**" if r["object"] == "all" else r["object"]
         sr = (f"{100 * r['success_rate']:.0f} [{100 * r['success_low']:.0f}, {100 * r['success_high']:.0f}]"
               if r["attempts"] else "–")
-        cells = [name, str(r["attempts"]), sr, *(str(r[o]) for o in OUTCOMES[1:]), _f(r["mu"], 2),
+        tug_cell = [_f(100 * r["tug_success_rate"], 0)] if tug else []
+        cells = [name, str(r["attempts"]), sr, *tug_cell, *(str(r[o]) for o in OUTCOMES[1:]), _f(r["mu"], 2),
                  _f(r["torque_nm"], 3), _f(r["com_offset_mm"]), _f(r["volume_ratio"], 2), _f(r["hausdorff_mm"])]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

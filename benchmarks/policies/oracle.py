@@ -1,19 +1,21 @@
-"""Oracle: the best collision-free, top-reachable grasp from the annotator's labels at the true poses.
+"""Oracle: the best collision-free, reachable grasp from the object's labels at the true poses.
 
 The ceiling every model is compared with. It reads ground truth from the env (object poses, assets and
-which object rests on which), never the image: for each object still in the scene it takes the
-GraspNet-style labels of ``assets.sdf.object_grasp_labels`` (force-closure μ ≤ ``max_mu``, no
-self-collision), moves them to the true pose, keeps grasps whose approach is within ``max_tilt`` of
-straight down (what the arm and the overhead camera reach), tests them best first for collisions of the
-*physical* hand along its whole approach, fingers opened by the env's own width margin: against the table
-top exactly, kept ``table_clearance`` above it (:func:`graspfom.grasp.approach_check.approach_below_plane`),
-and against surface samples of every object, kept ``clearance`` away from them
-(:func:`graspfom.grasp.approach_check.approach_collides`); and
-ranks the survivors (:class:`OracleConfig` documents the score):
+which object rests on which), never the image: for each object still in the scene it takes its label
+grasps — by default the physics-validated labels (:mod:`benchmarks.calibration.labels`: analytic labels
+already executed on the object alone, with their physical outcome; shipped for the default set), or every
+analytic label (``labels=analytic``) — with force-closure μ ≤ ``max_mu``, moves them to the true pose,
+keeps grasps whose approach is within ``max_tilt`` of straight down (what the arm and the overhead camera
+reach), tests them best first for collisions of the *physical* hand along its whole approach, fingers
+opened by the env's own width margin: against the table top exactly, kept ``table_clearance`` above it
+(:func:`graspfom.grasp.approach_check.approach_below_plane`), and against surface samples of every object,
+kept ``clearance`` away from them (:func:`graspfom.grasp.approach_check.approach_collides`); and ranks the
+survivors (:class:`OracleConfig` documents the weights):
 
 - label quality (1.1 − μ) plus ``tilt_weight`` · cos(tilt);
+- plus ``physical_weight`` · the label's physical success probability (0.5 for analytic labels);
 - minus ``torque_weight`` · the gravity torque about the closing axis in units of the object's weight
-  times 1 cm (an off-centre grasp is held against rotation only by the pads' torsional friction);
+  times 1 cm (an off-centre grasp is held against rotation only by the pads' friction);
 - minus ``load_weight`` for an object another object rests on (lifting it lifts both: ``multiple``).
 
 Then the best ``reach_checks`` grasps are checked in order as the env would check them before moving
@@ -37,6 +39,7 @@ import numpy as np
 
 from assets.types import ObjectAsset
 from benchmarks.policies.approach_filter import MAX_APPROACH_TILT_DEG
+from graspfom.errors import ConfigError
 from graspfom.grasp import GraspGroup, invert_transform, rotation_angle_between, transform_points
 from graspfom.grasp.annotate import labels_to_grasps
 from graspfom.grasp.approach_check import approach_below_plane, approach_collides
@@ -44,6 +47,7 @@ from graspfom.observation import camera_pose
 from graspfom.policy import PolicyOutput
 
 GRAVITY = 9.81
+LABEL_SOURCES = ("physical", "analytic")
 #: A failed grasp bans the grasps of its object within this distance [m] and rotation [rad] of it.
 REPEAT_RADIUS = 0.01
 REPEAT_ANGLE = float(np.deg2rad(20.0))
@@ -56,11 +60,16 @@ TORQUE_UNIT_ARM = 0.01
 @dataclass(frozen=True)
 class OracleConfig:
     """Attributes:
+    labels: where the label grasps come from: ``"physical"`` (the object's physics-validated labels,
+        :mod:`benchmarks.calibration.labels`: shipped for the default set, built and cached otherwise) or
+        ``"analytic"`` (every analytic label, :func:`assets.sdf.object_grasp_labels`; no physical outcome).
     max_mu: largest friction coefficient a label may need.
     max_tilt: largest angle between the approach and world −z [rad].
     candidates: label grasps per object collision-tested in one batch (best first).
     max_batches: batches tested per object at most, until ``max_grasps`` are free.
     tilt_weight: weight of cos(tilt) in the score.
+    physical_weight: weight of the label's physical success probability in the score (with the tug test,
+        Laplace-smoothed; 0.5 for analytic labels).
     torque_weight: score penalty per unit of gravity torque about the closing axis (the object's weight
         with a 1 cm lever arm), capped at ``max_torque_units`` units.
     max_torque_units: cap of the torque term.
@@ -75,11 +84,13 @@ class OracleConfig:
     reach_checks: best grasps checked for reachability (IK) at most; 0 skips the check.
     """
 
+    labels: str = "physical"
     max_mu: float = 0.4
     max_tilt: float = float(np.deg2rad(MAX_APPROACH_TILT_DEG))
     candidates: int = 400
     max_batches: int = 8
     tilt_weight: float = 0.3
+    physical_weight: float = 1.0
     torque_weight: float = 0.0
     max_torque_units: float = 10.0
     load_weight: float = 0.0
@@ -89,6 +100,10 @@ class OracleConfig:
     max_grasps: int = 50
     avoid_repeats: bool = True
     reach_checks: int = 8
+
+    def __post_init__(self) -> None:
+        if self.labels not in LABEL_SOURCES:
+            raise ConfigError(f"OracleConfig.labels must be one of {LABEL_SOURCES}, got {self.labels!r}")
 
 
 @dataclass(frozen=True)
@@ -146,7 +161,7 @@ class OraclePolicy:
         self.env = env.unwrapped
         self.config = config or OracleConfig()
         self.sim_config = self.env.sim_config  # the execution margins the hand will use
-        self._labels: dict[str, GraspGroup] = {}
+        self._labels: dict[str, tuple[GraspGroup, np.ndarray]] = {}
         self._surface: dict[str, np.ndarray] = {}
         self._last: tuple[int, np.ndarray, np.ndarray] | None = None  # slot, T_obj_grasp, T_world_obj
         self._failed: dict[int, tuple[np.ndarray, list[np.ndarray]]] = {}  # slot → (T_world_obj, T_obj_grasp list)
@@ -156,14 +171,27 @@ class OraclePolicy:
         self._last = None
         self._failed = {}
 
-    def _object_data(self, asset: ObjectAsset) -> tuple[GraspGroup, np.ndarray]:
+    def _object_data(self, asset: ObjectAsset) -> tuple[GraspGroup, np.ndarray, np.ndarray]:
+        """The object's label grasps (file frame), their physical success probability (0.5 when unknown) and
+        its surface samples."""
         if asset.name not in self._labels:
-            from assets.sdf import object_grasp_labels, surface_samples
+            from assets.sdf import surface_samples
 
-            labels = object_grasp_labels(asset, progress=False)
-            self._labels[asset.name] = labels_to_grasps(labels, max_mu=self.config.max_mu)
+            if self.config.labels == "physical":
+                from benchmarks.calibration.labels import physical_labels
+
+                phys = physical_labels(asset)
+                keep = (1.1 - phys.grasps.scores) <= self.config.max_mu + 1e-6
+                grasps, p = phys.grasps[keep], phys.success_rate()[keep]
+            else:
+                from assets.sdf import object_grasp_labels
+
+                grasps = labels_to_grasps(object_grasp_labels(asset, progress=False), max_mu=self.config.max_mu)
+                p = np.full(len(grasps), 0.5)
+            self._labels[asset.name] = (grasps, p)
             self._surface[asset.name] = surface_samples(asset, self.config.surface_samples)
-        return self._labels[asset.name], self._surface[asset.name]
+        grasps, p = self._labels[asset.name]
+        return grasps, p, self._surface[asset.name]
 
     def _remember_failure(self, poses: Mapping[int, np.ndarray]) -> None:
         """Books the last top grasp as failed when its object is still there, unmoved."""
@@ -219,12 +247,12 @@ class OraclePolicy:
         self._remember_failure(poses)
         assets = self.env.scene_assets
         data = {s.slot: self._object_data(assets[s.slot]) for s in states}
-        clouds = {s.slot: transform_points(s.T_world_obj, data[s.slot][1]) for s in states}
+        clouds = {s.slot: transform_points(s.T_world_obj, data[s.slot][2]) for s in states}
         supports = sim.supporting_slots()
         parts: list[tuple[GraspGroup, np.ndarray, np.ndarray, np.ndarray]] = []
         reasons: dict[int, str] = {}
         for s in states:
-            grasps = data[s.slot][0]
+            grasps, p_phys = data[s.slot][:2]
             if len(grasps) == 0:
                 reasons[s.slot + 1] = "no label grasp with force closure"
                 continue
@@ -232,8 +260,9 @@ class OraclePolicy:
             if not fresh.any():
                 reasons[s.slot + 1] = "every label grasp near one that failed on this unchanged object"
                 continue
-            world = grasps[fresh].transformed(s.T_world_obj)
-            top = world[-world.approaches[:, 2] >= np.cos(cfg.max_tilt)]
+            world, p_phys = grasps[fresh].transformed(s.T_world_obj), p_phys[fresh]
+            from_above = -world.approaches[:, 2] >= np.cos(cfg.max_tilt)
+            top, p_phys = world[from_above], p_phys[from_above]
             if len(top) == 0:
                 reasons[s.slot + 1] = "no label grasp approaches from above"
                 continue
@@ -243,8 +272,8 @@ class OraclePolicy:
             torque = gravity_torque(top, com, asset.mass)
             units = np.minimum(torque / (asset.mass * GRAVITY * TORQUE_UNIT_ARM), cfg.max_torque_units)
             loaded = bool(supports.get(s.slot))
-            rank = (top.scores + cfg.tilt_weight * -top.approaches[:, 2] - cfg.torque_weight * units
-                    - cfg.load_weight * float(loaded))
+            rank = (top.scores + cfg.tilt_weight * -top.approaches[:, 2] + cfg.physical_weight * p_phys
+                    - cfg.torque_weight * units - cfg.load_weight * float(loaded))
             order = np.argsort(-rank, kind="stable")
             top, mu, torque = top[order].with_scores(rank[order]), mu[order], torque[order]
             near = np.concatenate(list(clouds.values()))
