@@ -53,6 +53,8 @@ def _add_run_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--attempt-timeout", type=float, default=300.0, help="seconds before a silent worker is killed")
     p.add_argument("--no-metrics", action="store_true", help="skip offline AP / reconstruction metrics")
     p.add_argument("--report", action="store_true", help="also write report.md into the run folder")
+    p.add_argument("--no-scene-cache", action="store_true",
+                   help="settle every scene instead of restoring settled scenes from the cache (same rows)")
 
 
 def _sweep(args: argparse.Namespace, overrides: dict[str, str], out: Path) -> dict[str, Any]:
@@ -67,6 +69,8 @@ def _sweep(args: argparse.Namespace, overrides: dict[str, str], out: Path) -> di
             raise ValueError(f"--env {args.env} contradicts --preset {args.preset} (which uses {p['env_id']})")
         env_id, env_kwargs = p["env_id"], p["env_kwargs"]
     env_kwargs.update(_env_kwargs(args.env_kwarg))
+    if args.no_scene_cache:
+        env_kwargs["scene_cache"] = False
     cfg = SweepConfig(env_id=env_id, env_kwargs=env_kwargs, policy=args.policy,
                       policy_overrides=overrides, episodes=args.episodes, seed=args.seed,
                       metrics=not args.no_metrics)
@@ -113,33 +117,50 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from benchmarks.analysis.summary import compare_runs, summarize
 
     runs = load_runs(args.runs)
-    print(summary_table([r.label for r in runs],
-                        [summarize(r.attempts, r.episodes, np.random.default_rng(0)) for r in runs]))
+    lines = [summary_table([r.label for r in runs],
+                           [summarize(r.attempts, r.episodes, np.random.default_rng(0)) for r in runs])]
     ref = runs[0]
     for other in runs[1:]:
         c = compare_runs(ref.attempts, ref.episodes, other.attempts, other.episodes, np.random.default_rng(0))
         fg, dd = c["first_grasp"], c["declutter_difference"]
         verdict = "a real difference" if fg["significant"] else "no significant difference"
-        print(f"\n{ref.label} vs {other.label} over {c['paired_episodes']} paired episodes:\n"
+        lines.append(f"\n{ref.label} vs {other.label} over {c['paired_episodes']} paired episodes:\n"
               f"  first-grasp success: {ref.label} only {fg['a_only']}, {other.label} only {fg['b_only']}, "
               f"difference {100 * fg['difference']['estimate']:+.1f} pts "
               f"[{100 * fg['difference']['low']:+.1f}, {100 * fg['difference']['high']:+.1f}], "
               f"McNemar exact p = {fg['p_value_mcnemar']:.4f} → {verdict}\n"
               f"  cleared fraction per episode: {100 * dd['estimate']:+.1f} pts "
               f"[{100 * dd['low']:+.1f}, {100 * dd['high']:+.1f}] (paired bootstrap 95 %)")
+    text = "\n".join(lines)
+    print(text)
+    if args.out is not None or len(args.runs) == 1:
+        out = _report_dir(args)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "compare.md").write_text(text + "\n")
     return 0
+
+
+def _report_dir(args: argparse.Namespace) -> Path:
+    """``--out``, or the run itself when one run is given without it."""
+    if args.out is not None:
+        return Path(args.out)
+    if len(args.runs) == 1:
+        return Path(args.runs[0])
+    raise ValueError(f"--out is required with {len(args.runs)} runs (it may be left out for one run, "
+                     "whose folder then receives the report)")
 
 
 def cmd_report(args: argparse.Namespace) -> int:
     from benchmarks.analysis.report import write_report
 
+    out = _report_dir(args)
     videos = []
     if args.video:
         from benchmarks.analysis.videos import record_run_videos
 
         for run in args.runs:
-            videos += record_run_videos(run, Path(args.out) / "videos", args.video)
-    print(write_report(args.runs, args.out, videos=videos))
+            videos += record_run_videos(run, out / "videos", args.video)
+    print(write_report(args.runs, out, videos=videos))
     return 0
 
 
@@ -238,10 +259,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_ablate)
     p = sub.add_parser("compare", help="side-by-side table and paired tests (first run is the reference)")
     p.add_argument("runs", nargs="+")
+    p.add_argument("--out", default=None, help="also write compare.md there (default with one run: the run folder)")
     p.set_defaults(func=cmd_compare)
     p = sub.add_parser("report", help="write report.md with tables and PNG plots")
     p.add_argument("runs", nargs="+")
-    p.add_argument("--out", required=True)
+    p.add_argument("--out", default=None, help="report folder (default with one run: the run folder)")
     p.add_argument("--video", type=int, default=0, metavar="N", help="also record videos of the first N episodes")
     p.set_defaults(func=cmd_report)
     p = sub.add_parser("calibrate", help="how far the oracle gets here, object by object (singulated + piles)")

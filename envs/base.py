@@ -20,7 +20,9 @@ Info values keep one type per key (vector envs stack them): ``lifted_slot`` and 
 -1 when there is none, ``lifted_name`` is ``""``, ``grasp_world`` is all zeros (not a pose) when the grasp
 could not be posed.
 
-Version history: v0 — initial release.
+Version history: v0 — initial release; recalibrated before any protocol was published (the Panda hand's
+70 N grip, settling without sleep until the scene has been at rest for 0.2 s, see ``sim``). Published
+results name a versioned protocol, which fixes the physics they were measured with.
 """
 
 from __future__ import annotations
@@ -98,6 +100,7 @@ class GraspEnv(gym.Env):
         self._seed: int | None = None
         self._episode = -1
         self._frames: list[np.ndarray] = []
+        self._physics: str | None = None  # the scene's physics fingerprint (the scene cache's key), once
 
     # ------------------------------------------------------------------ subclass hooks
     def _object_pool(self) -> ObjectPool:
@@ -123,6 +126,24 @@ class GraspEnv(gym.Env):
     def _settle_scene(self, sim: Simulator) -> dict[str, float]:
         """Brings a fresh scene to rest; returns what settling measured."""
         return {"settle_speed": float(sim.settle(max_time=self.config.settle_time))}
+
+    def _settled(self, assets: tuple[ObjectAsset, ...], poses: list[np.ndarray]) -> dict[str, float]:
+        """Settles the fresh scene, or restores its settled state from the scene cache (``scene_cache``)."""
+        if not self.config.scene_cache:
+            return self._settle_scene(self._sim)
+        from envs import scene_cache
+
+        if self._physics is None:
+            from sim.fingerprint import physics_fingerprint
+
+            self._physics = physics_fingerprint(self._scene_config())
+        key = scene_cache.scene_key(type(self).__name__, assets, poses, self._physics, self._scene_config(),
+                                    self.config.settle_time)
+        info = scene_cache.load_settled(key, self._sim)
+        if info is None:
+            info = self._settle_scene(self._sim)
+            scene_cache.save_settled(key, self._sim, info)
+        return info
 
     # ------------------------------------------------------------------ Gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Obs, Info]:
@@ -152,7 +173,7 @@ class GraspEnv(gym.Env):
         self._assets = assets
         self._sim = Simulator(assets, poses, self._scene_config())
         t1 = time.perf_counter()
-        layout_info.update(self._settle_scene(self._sim))
+        layout_info.update(self._settled(assets, poses))
         t2 = time.perf_counter()
         self._tracker = EpisodeTracker(
             [(o.name, o.graspnet_id, o.com) for o in assets], self.config.workspace_size,

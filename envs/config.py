@@ -42,6 +42,9 @@ class EnvConfig:
             An object whose centre leaves it, or that leaves the table, is counted as lost.
         settle_time: longest simulated time [s] a settle may take after layout and after each attempt.
         sim_options: extra ``sim.SimConfig`` fields (``lift_height``, ``shake``, ``timestep``, ...).
+        scene_cache: restore each laid-out scene's settled state from the cache when it was settled before
+            (by any policy; :mod:`envs.scene_cache`) instead of settling again. The rows are identical either
+            way; False always settles.
     """
 
     object_set: str | Sequence[ObjectAsset] = "ycb"
@@ -59,6 +62,7 @@ class EnvConfig:
     workspace_size: float = 0.30
     settle_time: float = 2.0
     sim_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    scene_cache: bool = True
 
     def __post_init__(self) -> None:
         owner = type(self).__name__
@@ -98,6 +102,8 @@ class EnvConfig:
             check_int(owner, "max_attempts", self.max_attempts, minimum=1)
         check_number(owner, "workspace_size", self.workspace_size, low=0.0)
         check_number(owner, "settle_time", self.settle_time, low=0.0)
+        if not isinstance(self.scene_cache, bool):
+            raise ConfigError(f"{owner}.scene_cache must be True or False, got {self.scene_cache!r}")
         if not isinstance(self.sim_options, Mapping):
             raise ConfigError(f"{owner}.sim_options must be a mapping of SimConfig fields, got {self.sim_options!r}")
         object.__setattr__(self, "sim_options", dict(self.sim_options))

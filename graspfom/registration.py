@@ -17,7 +17,8 @@ Keyword arguments every id accepts (``envs.config.EnvConfig``; unknown names rai
     max_attempts=None            truncate after this many attempts (None: no cap)
     workspace_size=0.30          workspace square [m]; objects leaving it count as lost
     settle_time=2.0              longest settle [s of sim time]
-    sim_options={}               extra sim.SimConfig fields (lift_height, hold_time, shake, ...)
+    sim_options={}               extra sim.SimConfig fields (lift_height, hold_time, shake, tug, grip_force, ...)
+    scene_cache=True             restore settled scenes from the cache (identical rows; False settles each time)
     config=None                  a ready config instance (kwargs override its fields)
     render_mode=None             "rgb_array" or "rgb_array_list" (frames of the whole last attempt)
 

@@ -228,6 +228,7 @@ class Simulator:
                 calm = calm + 10 if speed < tol else 0
                 if calm >= window:
                     break
+            mujoco.mj_forward(self.model, self.data)  # poses of the final state (mj_step leaves them one step old)
         finally:
             opt.enableflags = flags
         return speed

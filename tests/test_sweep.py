@@ -89,6 +89,25 @@ def test_rerun_resumes_and_other_config_is_refused(one_worker_run, tmp_path):
     assert changed.returncode == 2 and "another config" in changed.stderr
 
 
+def test_a_run_grows_by_more_episodes_and_reports_into_itself(one_worker_run, tmp_path):
+    import shutil
+
+    from benchmarks.cli import main
+
+    out1, _ = one_worker_run  # 2 episodes
+    grown = tmp_path / "grown"
+    shutil.copytree(out1, grown)
+    summary = run_sweep(_config(episodes=3), grown, workers=1, progress=False)
+    rows = _rows(grown)
+    assert sorted({r["episode"] for r in rows}) == [0, 1, 2]
+    assert [r for r in rows if r["episode"] < 2] == _rows(out1)  # kept, same identity
+    assert summary["episodes"] == 3 and summary["episodes_requested"] == 3
+    assert json.loads((grown / "config.json").read_text()) == json.loads((out1 / "config.json").read_text())
+    assert main(["report", str(grown)]) == 0 and (grown / "report.md").exists()
+    assert main(["compare", str(grown)]) == 0 and (grown / "compare.md").exists()
+    assert main(["report", str(grown), str(out1)]) == 2  # two runs need --out
+
+
 def test_report_video_replays_logged_episodes(one_worker_run, tmp_path):
     import cv2
 

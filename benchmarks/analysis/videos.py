@@ -31,7 +31,7 @@ def record_run_videos(run_dir: str | Path, out: str | Path, episodes: int) -> li
                              Path(out), name_prefix=run_dir.name)
     policy = make_policy(cfg["policy"], cfg["policy_overrides"], env=env)
     try:
-        for k in range(min(episodes, int(cfg["episodes"]))):
+        for k in sorted(logged)[:episodes]:
             env.episode_id = k - 1  # files are named after the sweep's episode index
             rows = run_episode(env, policy, EpisodeKey(cfg["env_id"], cfg["policy"], config_hash, cfg["seed"], k))
             replayed = [r.outcome for r in rows.attempts]

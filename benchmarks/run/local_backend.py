@@ -11,9 +11,11 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import queue
+import sys
 from collections import deque
 import time
 import traceback
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Mapping
 
@@ -55,14 +57,11 @@ def build_worker(spec: WorkerSpec) -> tuple[gym.Env, Policy, MetricsFn | None]:
     import graspfom  # noqa: F401  (registers the env ids)
     from benchmarks.policies import make_policy
 
-    try:
-        import torch
-
-        torch.set_num_threads(spec.torch_threads)
-    except ImportError:  # pragma: no cover - torch is a hard dependency
-        pass
     env = gym.make(spec.env_id, **dict(spec.env_kwargs))
     policy = make_policy(spec.policy, spec.policy_overrides, env=env)
+    torch = sys.modules.get("torch")  # only model policies import it: heuristic workers start without it
+    if torch is not None:
+        torch.set_num_threads(spec.torch_threads)
     metrics_fn = None
     if spec.metrics:
         from benchmarks.run.offline import make_metrics_fn
@@ -71,8 +70,26 @@ def build_worker(spec: WorkerSpec) -> tuple[gym.Env, Policy, MetricsFn | None]:
     return env, policy, metrics_fn
 
 
+#: The thread pools a worker's libraries start — OpenMP (torch), OpenBLAS, MKL and Mesa's llvmpipe renderer,
+#: each one thread per core by default — sized to ``WorkerSpec.torch_threads`` in every worker unless the
+#: user set them: with a pool per core in each worker, two workers on two cores contend for both.
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "LP_NUM_THREADS")
+
+
+@contextmanager
+def worker_threads(threads: int) -> Iterator[None]:
+    """Sets the unset :data:`THREAD_VARS` to ``threads`` while workers are started (they read them at start)."""
+    added = [v for v in THREAD_VARS if v not in os.environ]
+    for v in added:
+        os.environ[v] = str(threads)
+    try:
+        yield
+    finally:
+        for v in added:
+            os.environ.pop(v, None)
+
+
 def _worker_main(spec: WorkerSpec, tasks: "mp.Queue", results: "mp.Queue", worker_id: int) -> None:
-    os.environ.setdefault("OMP_NUM_THREADS", str(spec.torch_threads))
     try:
         env, policy, metrics_fn = build_worker(spec)
     except Exception:
@@ -113,7 +130,8 @@ class LocalPool:
         self._next_id += 1
         tasks = self._ctx.Queue()
         proc = self._ctx.Process(target=_worker_main, args=(self.spec, tasks, self._results, wid), daemon=True)
-        proc.start()
+        with worker_threads(self.spec.torch_threads):
+            proc.start()
         self._procs[wid] = (proc, tasks)
         return wid
 

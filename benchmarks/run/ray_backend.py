@@ -8,12 +8,13 @@ reported as failed.
 
 from __future__ import annotations
 
+import os
 import time
 from types import ModuleType
 from typing import Iterator
 
 from benchmarks.run.episode import EpisodeRows, run_episode
-from benchmarks.run.local_backend import WorkerReport, WorkerSpec, build_worker
+from benchmarks.run.local_backend import THREAD_VARS, WorkerReport, WorkerSpec, build_worker
 
 
 def _ray() -> ModuleType:
@@ -41,7 +42,8 @@ def run_on_ray(spec: WorkerSpec, episodes: list[tuple[int, int]], workers: int =
     if started_here:
         ray.init(address=address, include_dashboard=False, log_to_driver=False,
                  **({} if address else {"num_cpus": workers}))
-    Runner = ray.remote(num_cpus=1)(_EpisodeRunner)
+    threads = {v: os.environ.get(v, str(spec.torch_threads)) for v in THREAD_VARS}  # as local workers get them
+    Runner = ray.remote(num_cpus=1, runtime_env={"env_vars": threads})(_EpisodeRunner)
     pending = list(reversed(episodes))
     actors = [Runner.remote(spec) for _ in range(min(workers, len(episodes)))]
     inflight: dict = {}  # object ref → (actor, task)

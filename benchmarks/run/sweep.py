@@ -6,6 +6,10 @@
 Episode k of a sweep with seed s always resets with ``reset(seed=s, options={"episode": k})``, which
 draws the scene from ``EpisodeStreams(s, k)``: every policy and ablation sees the same scenes, whatever
 the number of workers or the backend.
+
+A run grows: the episode count is not part of its identity (:meth:`SweepConfig.identity`), so the same
+command with ``episodes=200`` on a finished 100-episode run adds episodes 100–199, paired with every other
+run's 100–199; its summary covers every episode the folder holds.
 """
 
 from __future__ import annotations
@@ -28,7 +32,7 @@ BACKENDS = ("local", "ray")
 
 @dataclass(frozen=True)
 class SweepConfig:
-    """Everything that determines a sweep's rows (its hash guards the run folder).
+    """Everything that determines a sweep's rows; all but ``episodes`` is its identity (hashed into the folder).
 
     Attributes:
         env_id: a registered GraspFoM env id.
@@ -56,6 +60,14 @@ class SweepConfig:
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+    def identity(self) -> dict[str, Any]:
+        """What defines the run's episodes, without how many there are (the run folder's config) and without
+        the env's ``scene_cache`` switch (which never changes a row)."""
+        out = self.as_dict()
+        del out["episodes"]
+        out["env_kwargs"] = {k: v for k, v in out["env_kwargs"].items() if k != "scene_cache"}
+        return out
 
 
 def _failed_episode_row(cfg: SweepConfig, config_hash: str, report: WorkerReport) -> EpisodeRow:
@@ -86,7 +98,7 @@ def run_sweep(
     progress: bool = True,
 ) -> dict[str, Any]:
     """Runs (or resumes) the sweep into ``out`` and returns the summary also written to ``summary.json``."""
-    store = RunStore(out, config.as_dict())
+    store = RunStore(out, config.identity())
     todo = [(config.seed, k) for k in range(config.episodes) if not store.is_done(config.seed, k)]
     spec = WorkerSpec(config.env_id, config.env_kwargs, config.policy, config.policy_overrides,
                       store.config_hash, metrics=config.metrics)
@@ -111,7 +123,8 @@ def run_sweep(
     if bar is not None:
         bar.close()
     summary = summarize(store.attempts(), store.episodes(), np.random.default_rng(config.seed))
-    summary["config"] = config.as_dict()
+    summary["config"] = config.identity()
+    summary["episodes_requested"] = config.episodes
     summary["config_hash"] = store.config_hash
     store.write_summary(summary)
     return summary
