@@ -18,3 +18,10 @@ class ConfigError(GraspFomError, ValueError):
 
 class CacheError(GraspFomError):
     """A cached or shipped artefact is missing, corrupt or was built from other inputs."""
+
+
+class PolicyError(GraspFomError, RuntimeError):
+    """A policy could not answer an observation (a remote server died, timed out or replied malformed).
+
+    The sweep ends that episode with this message as its reason and goes on with the next one.
+    """

@@ -74,3 +74,19 @@ class EpisodeStreams:
     @property
     def policy(self) -> np.random.Generator:
         return self.generator("policy")
+
+
+def stream_origin(rng: np.random.Generator) -> tuple[EpisodeStreams, str] | None:
+    """The ``(EpisodeStreams, stream name)`` that made ``rng``, or None when another source seeded it.
+
+    For code that receives an episode's Generator (``policy.reset(streams.policy)``) and must tell its
+    episode to someone else, e.g. a remote policy server (``origin[0].int_seed(origin[1])``).
+    """
+    seq = getattr(rng.bit_generator, "seed_seq", None)
+    if not isinstance(seq, np.random.SeedSequence) or not isinstance(seq.entropy, int):
+        return None
+    key = tuple(seq.spawn_key)
+    if len(key) != 2 or not 0 <= key[1] < len(STREAM_NAMES) or seq.entropy < 0:
+        return None
+    streams, name = EpisodeStreams(seq.entropy, key[0]), STREAM_NAMES[key[1]]
+    return (streams, name) if tuple(streams.sequence(name).spawn_key) == key else None

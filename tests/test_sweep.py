@@ -1,17 +1,20 @@
-"""Sweeps with the real env: identical rows for 1 vs 2 workers and Ray, resume after kill -9, CLI."""
+"""Sweeps with the real env: identical rows for 1 vs 2 workers, Ray and a remote policy, resume after kill -9, CLI."""
 
 import json
 import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
 import pytest
 
+from benchmarks.policies import make_policy
 from benchmarks.run.records import read_jsonl
 from benchmarks.run.sweep import SweepConfig, run_sweep
+from graspfom.serve import PolicyServer
 
 ENV_KWARGS = {"num_objects": 2, "width": 320, "height": 180, "render_width": 160, "render_height": 120}
 
@@ -61,6 +64,24 @@ def test_ray_backend_equals_local(one_worker_run, tmp_path):
     out1, _ = one_worker_run
     run_sweep(_config(), tmp_path, workers=2, backend="ray", progress=False)
     assert _rows(tmp_path) == _rows(out1)
+
+
+def test_remote_policy_on_ray_gives_the_in_process_rows(one_worker_run, tmp_path):
+    """topdown served by graspfom.serve (a thread of this process), run as remote:HOST:PORT on Ray workers."""
+    pytest.importorskip("ray")
+    out1, _ = one_worker_run
+    topdown = make_policy("topdown")
+    server = PolicyServer(lambda obs: topdown(obs).grasps.array, port=0)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        run_sweep(_config(policy=f"remote:127.0.0.1:{server.port}"), tmp_path, workers=2, backend="ray", progress=False)
+    finally:
+        server.stop()
+        thread.join(timeout=10)
+    names = ("policy", "config_hash")
+    assert [{k: v for k, v in r.items() if k not in names} for r in _rows(tmp_path)] == \
+        [{k: v for k, v in r.items() if k not in names} for r in _rows(out1)]
 
 
 def test_rerun_resumes_and_other_config_is_refused(one_worker_run, tmp_path):

@@ -8,7 +8,8 @@ list through the approach filter (:mod:`benchmarks.policies.approach_filter`; ``
 ``approach_filter.<field>=...`` overrides), built with the env's ``SimConfig``. A name
 ``"package.module:function"`` plugs in a user's policy without registering it:
 ``function(overrides: dict, env=env) -> Policy`` (sweep workers import it, so the module must be
-importable there).
+importable there). ``"remote:HOST:PORT"`` is a model served by :mod:`graspfom.serve` in its own process
+or environment (:mod:`benchmarks.policies.remote`; overrides such as ``timeout_s=20``).
 """
 
 from __future__ import annotations
@@ -102,6 +103,10 @@ def make_policy(name: str, overrides: Mapping[str, Any] | None = None, env: gym.
     ``env`` (wrapped or not) is the env the policy will act in: the oracle reads its ground truth, the
     approach filter its ``SimConfig``; without it the filter assumes ``SimConfig()`` defaults.
     """
+    if name.startswith("remote:"):  # a model served by graspfom.serve, "remote:HOST:PORT"
+        from benchmarks.policies.remote import make_remote_policy
+
+        return make_remote_policy(name, dict(overrides or {}))
     if ":" in name:  # a user's own factory, "package.module:function"
         module, _, attr = name.partition(":")
         try:
@@ -110,5 +115,6 @@ def make_policy(name: str, overrides: Mapping[str, Any] | None = None, env: gym.
             raise ValueError(f"policy factory {name!r} cannot be imported: {e}") from e
         return factory(dict(overrides or {}), env=env)
     if name not in POLICIES:
-        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)} or 'module:factory'")
+        raise ValueError(f"unknown policy {name!r}; available: {sorted(POLICIES)}, 'module:factory' or "
+                         "'remote:HOST:PORT'")
     return POLICIES[name](dict(overrides or {}), env)

@@ -18,6 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from benchmarks.run.rows import AttemptRow, EpisodeKey, EpisodeRow
+from graspfom.errors import PolicyError
 from graspfom.policy import Policy, PolicyOutput
 from graspfom.seeding import EpisodeStreams
 
@@ -79,17 +80,27 @@ def run_episode(
     """Runs one episode to its end and returns its rows (:mod:`benchmarks.run.rows`).
 
     The episode row's counts (objects after pruning, cleared, lost, pruned, the end reason) are the
-    env's own ``info["episode"]`` at the end. ``on_attempt(n)`` is called after the n-th attempt.
+    env's own ``info["episode"]`` at the end. ``on_attempt(n)`` is called after the n-th attempt. A
+    :class:`graspfom.errors.PolicyError` from the policy (a remote server that died, went silent or
+    replied malformed) ends the episode: its row keeps the attempts made, ``truncated`` is set,
+    ``end_reason`` is "policy failed: <first line>" and ``error`` the whole message.
     """
     t_start = time.perf_counter()
     obs, info = env.reset(seed=key.seed, options={"episode": key.episode})
-    policy.reset(EpisodeStreams(key.seed, key.episode).policy)
     attempts: list[AttemptRow] = []
-    end_reason = ""
+    end_reason = error = ""
     terminated = truncated = False
-    while not (terminated or truncated):
+    try:
+        policy.reset(EpisodeStreams(key.seed, key.episode).policy)
+    except PolicyError as e:
+        error = str(e)
+    while not (error or terminated or truncated):
         t0 = time.perf_counter()
-        out = policy(obs)
+        try:
+            out = policy(obs)
+        except PolicyError as e:
+            error = str(e)
+            break
         t_policy = time.perf_counter() - t0
         if len(out.grasps) == 0:
             end_reason = "policy proposed no grasp"  # VGN: the round ends, no attempt is counted
@@ -109,11 +120,13 @@ def run_episode(
             on_attempt(len(attempts))
     stats = info["episode"]
     _release_free_heap()
+    if error:  # the episode is cut short, recorded as failed (error) with the attempts it made
+        truncated, end_reason = True, "policy failed: " + error.splitlines()[0]
     row = EpisodeRow(
         key, attempts=len(attempts), successes=sum(int(r.success) for r in attempts),
         objects=int(stats["objects"]), cleared=int(stats["cleared"]), lost=int(stats["lost"]),
         pruned=int(stats["pruned"]), terminated=bool(terminated), truncated=bool(truncated),
-        end_reason=end_reason or str(stats["end_reason"]),
+        end_reason=end_reason or str(stats["end_reason"]), error=error,
         t_episode=time.perf_counter() - t_start, host_pid=os.getpid(), host_rss_mb=round(_rss_mb(), 1),
     )
     return EpisodeRows(attempts, row)

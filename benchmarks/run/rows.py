@@ -125,7 +125,8 @@ class EpisodeRow:
             success. lost: left the table or the workspace during the episode. pruned: already outside the
             workspace when the scene settled (not counted in ``objects``).
         terminated, truncated: how the env ended it. end_reason: why (``table cleared``, ``policy proposed
-            no grasp``, ...). error: why a worker failed to run it ("" when it ran).
+            no grasp``, ``policy failed: ...``). error: why a worker failed to run it, or why its policy
+            failed mid-episode (a remote server's message and traceback); "" when it ran through.
         t_episode: wall-clock seconds; host_pid, host_rss_mb: the process that ran it and its resident
             memory [MiB] at the end. Machine facts like the timings: they differ between runs of one episode.
     """
