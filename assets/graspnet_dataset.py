@@ -215,9 +215,13 @@ class GraspNetRoot:
         return GraspNetScene(self, scene_id, camera)
 
     def model_dir(self, object_id: int) -> Path:
-        if not 0 <= int(object_id) < NUM_OBJECTS:
-            raise ValueError(f"GraspNet object id must be in 0..{NUM_OBJECTS - 1}, got {object_id}")
-        return self.path / "models" / f"{int(object_id):03d}"
+        """``models/%03d``; ids above 87 only where that folder exists (exports of sim scenes give objects
+        without a GraspNet id 88, 89, ...; see ``benchmarks.export``)."""
+        path = self.path / "models" / f"{int(object_id):03d}"
+        if not (0 <= int(object_id) < NUM_OBJECTS or (int(object_id) >= NUM_OBJECTS and path.is_dir())):
+            raise ValueError(f"GraspNet object id must be in 0..{NUM_OBJECTS - 1} (or name a models/ folder "
+                             f"of an export), got {object_id}")
+        return path
 
     def model_points(self, object_id: int) -> np.ndarray:
         """(V, 3) float64 vertices of ``nontextured.ply`` [m], object frame (no processing)."""

@@ -1,15 +1,17 @@
-"""``graspfom-bench``: sweep, ablate, compare, report, and GraspNet-1B AP of a dump folder.
+"""``graspfom-bench``: sweep, ablate, compare, report, export scenes, and GraspNet-1B AP of a dump folder.
 
     graspfom-bench sweep --env GraspFoM-Clutter-v0 --policy topdown --episodes 20 --workers 2 --out runs/td
     graspfom-bench ablate --policy graspfom --grid K=4,8,12 updater=on,off --episodes 50 --out runs/abl
     graspfom-bench compare runs/A runs/B
     graspfom-bench report runs/A runs/B --out runs/report
     graspfom-bench eval-graspnet --root /data/graspnet --dump dump/ --camera realsense --split test_seen
+    graspfom-bench export --env GraspFoM-Clutter-v0 --episodes 20 --seed 0 --out runs/export
 
 ``eval-graspnet`` (also installed as ``graspfom-eval-graspnet``) prints AP, AP_0.8 and AP_0.4 (×100, as
 papers report) per split of the evaluated scenes and over all of them; ``--json`` prints one JSON object
 ``{"AP": …, "AP0.8": …, "AP0.4": …}`` (×100) for the scenes evaluated, on stdout. Its progress bar goes
-to stderr.
+to stderr. ``export`` writes the first observation of episodes 0..N−1 of a seed as a GraspNet-1B-layout
+dataset (:mod:`benchmarks.export`) that ``eval-graspnet --root OUT --scenes 0-<N-1> --images 1`` scores.
 """
 
 from __future__ import annotations
@@ -143,10 +145,15 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def _parse_scenes(text: str) -> tuple[int, ...]:
+    """``"100,101"`` or ranges ``"0-19,30"`` → scene ids."""
     try:
-        ids = tuple(int(v) for v in text.split(",") if v.strip())
+        ids: list[int] = []
+        for part in (p.strip() for p in text.split(",") if p.strip()):
+            first, sep, last = part.partition("-")
+            ids += list(range(int(first), int(last) + 1)) if sep else [int(part)]
+        ids = tuple(ids)
     except ValueError as e:
-        raise argparse.ArgumentTypeError(f"--scenes must be comma-separated integers, got {text!r}") from e
+        raise argparse.ArgumentTypeError(f"--scenes must be comma-separated integers or ranges a-b, got {text!r}") from e
     if not ids or any(not 0 <= s < 190 for s in ids):
         raise argparse.ArgumentTypeError(f"--scenes must list scene ids in 0..189, got {text!r}")
     return ids
@@ -159,7 +166,8 @@ def _add_eval_graspnet_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dump", required=True, help="folder with scene_%%04d/<camera>/%%04d.npy predictions")
     p.add_argument("--camera", default="realsense", choices=CAMERAS)
     p.add_argument("--split", default="test", choices=sorted(SPLITS), help="scenes to evaluate (default: test)")
-    p.add_argument("--scenes", type=_parse_scenes, default=None, help="comma list of scene ids (overrides --split)")
+    p.add_argument("--scenes", type=_parse_scenes, default=None,
+                   help="scene ids, e.g. 100,101 or 0-19 (overrides --split)")
     p.add_argument("--workers", type=int, default=1, help="parallel processes (one scene each)")
     p.add_argument("--images", type=int, default=NUM_ANNOTATIONS, help="annIds 0..N-1 per scene (default 256)")
     p.add_argument("--json", action="store_true", help="print one JSON object with AP, AP0.8, AP0.4 (x100)")
@@ -191,6 +199,20 @@ def cmd_eval_graspnet(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from benchmarks.export import ExportConfig, export_scenes
+
+    cfg = ExportConfig(env_id=args.env or DEFAULT_ENV, env_kwargs=_env_kwargs(args.env_kwarg),
+                       episodes=args.episodes, seed=args.seed, camera=args.camera)
+    with tqdm(total=cfg.episodes, desc="export", unit="scene", file=sys.stderr) as bar:
+        manifest = export_scenes(cfg, args.out, on_scene=lambda _: bar.update(1))
+    print(f"{args.out}: {cfg.episodes} scenes (GraspNet-1B layout, 1 image each), objects "
+          f"{sorted(int(i) for i in manifest['objects'])}\nscore a dump with: {manifest['evaluate']}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="graspfom-bench", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -214,6 +236,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("--video", type=int, default=0, metavar="N", help="also record videos of the first N episodes")
     p.set_defaults(func=cmd_report)
+    p = sub.add_parser("export", help="write the first observation of each episode as a GraspNet-1B-layout dataset")
+    p.add_argument("--env", default=None, help=f"registered env id (default {DEFAULT_ENV})")
+    p.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE", help="gymnasium.make kwarg")
+    p.add_argument("--episodes", type=int, default=10, help="episodes 0..N-1 become scenes 0..N-1 (N <= 190)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--camera", default="realsense", help="camera folder name: realsense or kinect")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_export)
     p = sub.add_parser("eval-graspnet", help="GraspNet-1B AP of a dump folder (graspnetAPI's exact numbers)")
     _add_eval_graspnet_args(p)
     p.set_defaults(func=cmd_eval_graspnet, prog="graspfom-bench eval-graspnet")
