@@ -4,6 +4,7 @@ rejected naming the field; model-side errors come back with their traceback."""
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -297,3 +298,27 @@ def test_serve_module_imports_only_numpy_zmq_and_the_standard_library():
                          text=True, timeout=60, cwd="/").stdout.split()
     third_party = {n for n in out if n not in sys.stdlib_module_names and "cython" not in n}
     assert "numpy" in out and third_party <= {"numpy", "zmq"}, out
+
+
+def test_readme_serve_example_answers_an_observation(tmp_path):
+    code = re.search(r"```python\n(# serve_my_model.py.+?)```", (ROOT / "README.md").read_text(), re.S).group(1)
+    port = _free_port()
+    script = tmp_path / "serve_my_model.py"
+    script.write_text(code.replace("port=5555", f"port={port}"))
+    proc = subprocess.Popen([sys.executable, str(script)], cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert f"--policy remote:127.0.0.1:{port}" in proc.stdout.readline()
+        remote = make_policy(f"remote:127.0.0.1:{port}", {"timeout_s": "30"})
+        obs = dict(OBS, intrinsics=np.array([[20.0, 0, 8], [0, 20, 6], [0, 0, 1]], np.float32),
+                   T_world_cam=np.array([[1, 0, 0, 0], [0, -1, 0, 0], [0, 0, -1, 0.5], [0, 0, 0, 1]], np.float32))
+        obs["mask"] = np.zeros((12, 16), np.int32)
+        obs["mask"][4:8, 6:10] = 1
+        remote.reset(EpisodeStreams(0, 0).policy)
+        grasps = remote(obs).grasps
+        remote.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=30)
+    assert len(grasps) == 1 and grasps.object_ids.tolist() == [0]
+    np.testing.assert_allclose(grasps.approaches[0], [0, 0, 1], atol=1e-6)  # straight down: the camera looks down
