@@ -201,7 +201,6 @@ class PolicyServer:
         self.host = host
         self._stop = threading.Event()
         self._sessions: dict[str, int] = {}  # client token → episode of its last reset
-        self.requests = 0
 
     @property
     def address(self) -> str:
@@ -219,7 +218,6 @@ class PolicyServer:
                 if not self._socket.poll(POLL_MS):
                     continue
                 frames = self._socket.recv_multipart(copy=False)
-                self.requests += 1
                 try:
                     reply = self._answer(*decode(frames))
                 except Exception as e:  # every request gets a reply, or REP would wedge
