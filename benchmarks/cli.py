@@ -264,6 +264,29 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_protocol(args: argparse.Namespace) -> int:
+    """``protocol list`` prints the named protocols; ``protocol run NAME`` runs one."""
+    from benchmarks.run.protocols import PROTOCOLS, describe, run_protocol
+
+    if args.action == "list":
+        print("\n".join(describe(p) for p in PROTOCOLS.values()))
+        return 0
+    if not args.name or not args.policy or not args.out:
+        raise ValueError("protocol run needs NAME, --policy and --out")
+    summary = run_protocol(args.name, args.policy, args.out, parse_overrides(args.override), episodes=args.episodes,
+                           workers=args.workers, backend=args.backend, address=args.address,
+                           attempt_timeout_s=args.attempt_timeout)
+    _print_summary(args.name, summary)
+    return 0
+
+
+def cmd_leaderboard(args: argparse.Namespace) -> int:
+    from benchmarks.analysis.leaderboard import leaderboard
+
+    print(leaderboard(args.runs))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="graspfom-bench", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -316,6 +339,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--camera", default="realsense", help="camera folder name: realsense or kinect")
     p.add_argument("--out", required=True)
     p.set_defaults(func=cmd_export)
+    p = sub.add_parser("protocol", help="named, versioned protocols: list them or run one")
+    p.add_argument("action", choices=["list", "run"])
+    p.add_argument("name", nargs="?", help="protocol name (protocol list shows them)")
+    p.add_argument("--policy", default=None)
+    p.add_argument("--out", default=None)
+    p.add_argument("--episodes", type=int, default=None, help="shorter (or longer) than the protocol: unofficial")
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--backend", choices=["local", "ray"], default="local")
+    p.add_argument("--address", default=None)
+    p.add_argument("--attempt-timeout", type=float, default=300.0)
+    p.add_argument("override", nargs="*", metavar="KEY=VALUE", help="policy config overrides")
+    p.set_defaults(func=cmd_protocol)
+    p = sub.add_parser("leaderboard", help="the standard results table of protocol runs, as markdown")
+    p.add_argument("runs", nargs="+")
+    p.set_defaults(func=cmd_leaderboard)
     p = sub.add_parser("eval-graspnet", help="GraspNet-1B AP of a dump folder (graspnetAPI's exact numbers)")
     _add_eval_graspnet_args(p)
     p.set_defaults(func=cmd_eval_graspnet, prog="graspfom-bench eval-graspnet")

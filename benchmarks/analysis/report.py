@@ -61,7 +61,8 @@ def load_run(path: str | Path) -> LoadedRun:
                      episode_rows(read_jsonl(path / "episodes.jsonl")), cfg)
 
 
-def _fmt_iv(iv: dict | None, scale: float = 100.0, digits: int = 1) -> str:
+def format_interval(iv: dict | None, scale: float = 100.0, digits: int = 1) -> str:
+    """``estimate [low, high]`` of an interval dict, each times ``scale``; ``–`` when there is none."""
     if not iv or iv.get("estimate") is None or not np.isfinite(iv["estimate"]):
         return "–"
     return f"{iv['estimate'] * scale:.{digits}f} [{iv['low'] * scale:.{digits}f}, {iv['high'] * scale:.{digits}f}]"
@@ -73,10 +74,10 @@ def summary_table(labels: Sequence[str], summaries: Sequence[dict]) -> str:
     lines = [head, "|---" * (head.count("|") - 1) + "|"]
     for label, s in zip(labels, summaries):
         lines.append(
-            f"| {label} | {s['episodes']} | {s['attempts']} | {_fmt_iv(s['grasp_success_rate'])} | "
-            f"{_fmt_iv(s['declutter_rate'])} | {_fmt_iv(s['first_grasp_success'])} | "
-            f"{_fmt_iv(s.get('ap'), 100, 1)} | {_fmt_iv(s.get('cd_mm'), 1, 2)} | {_fmt_iv(s.get('f1'), 1, 1)} | "
-            f"{_fmt_iv(s.get('nc'), 1, 1)} |"
+            f"| {label} | {s['episodes']} | {s['attempts']} | {format_interval(s['grasp_success_rate'])} | "
+            f"{format_interval(s['declutter_rate'])} | {format_interval(s['first_grasp_success'])} | "
+            f"{format_interval(s.get('ap'), 100, 1)} | {format_interval(s.get('cd_mm'), 1, 2)} | {format_interval(s.get('f1'), 1, 1)} | "
+            f"{format_interval(s.get('nc'), 1, 1)} |"
         )
     return "\n".join(lines)
 
