@@ -16,6 +16,7 @@ import numpy as np  # noqa: E402
 
 from benchmarks.run.records import read_jsonl  # noqa: E402
 from benchmarks.run.rows import AttemptRow, EpisodeRow, attempt_rows, episode_rows  # noqa: E402
+from benchmarks.analysis.ap_success import ap_success_section
 from benchmarks.analysis.summary import memory_trend, summarize  # noqa: E402
 
 OUTCOME_ORDER = ("success", "multiple", "empty", "slipped", "collision", "unreachable", "invalid")
@@ -115,26 +116,6 @@ def _plot_outcomes(labels, summaries, path: Path) -> None:
     plt.close(fig)
 
 
-def _plot_ap_vs_success(labels, runs, path: Path) -> bool:
-    fig, ax = plt.subplots(figsize=(5, 3.5))
-    any_points = False
-    for label, attempts in zip(labels, runs):
-        pts = [(r.metrics["ap"], float(r.success)) for r in attempts if r.metrics.get("ap") is not None]
-        if pts:
-            any_points = True
-            ap, ok = np.array(pts).T
-            jitter = (np.arange(len(ok)) % 7 - 3) * 0.01
-            ax.scatter(ap * 100, ok + jitter, s=8, alpha=0.6, label=label)
-    ax.set_xlabel("offline AP of the observation's ranked list")
-    ax.set_ylabel("physical success (0/1)")
-    if any_points:
-        ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return any_points
-
-
 def write_report(run_dirs: Sequence[str | Path], out: str | Path, videos: Sequence[Path] = ()) -> Path:
     """Writes ``out/report.md`` and its PNGs; returns the report path."""
     out = Path(out)
@@ -144,7 +125,8 @@ def write_report(run_dirs: Sequence[str | Path], out: str | Path, videos: Sequen
     summaries = [summarize(run.attempts, run.episodes, np.random.default_rng(0)) for run in loaded]
     _plot_success(labels, summaries, out / "success.png")
     _plot_outcomes(labels, summaries, out / "outcomes.png")
-    has_ap = _plot_ap_vs_success(labels, [run.attempts for run in loaded], out / "ap_vs_success.png")
+    ap_lines = ap_success_section(labels, [run.attempts for run in loaded], out / "ap_vs_success.png",
+                                  np.random.default_rng(0))
     lines = ["# GraspFoM-Bench report", "", summary_table(labels, summaries), "",
              "GSR = successful attempts / attempts; DR = objects cleared / objects (pooled, VGN/GIGA);",
              "intervals are Wilson 95 % (rates) and bootstrap 95 % (means).", "",
@@ -152,8 +134,11 @@ def write_report(run_dirs: Sequence[str | Path], out: str | Path, videos: Sequen
     lines += ["| run | " + " | ".join(OUTCOME_ORDER) + " |", "|---" * (len(OUTCOME_ORDER) + 1) + "|"]
     for label, s in zip(labels, summaries):
         lines.append(f"| {label} | " + " | ".join(str(s["outcomes"].get(o, 0)) for o in OUTCOME_ORDER) + " |")
-    if has_ap:
-        lines += ["", "## Offline AP vs physical success", "", "![ap](ap_vs_success.png)"]
+    if ap_lines:
+        lines += ["", "## Does offline AP predict a lift?", "",
+                  "Each attempt's observation: the AP of the policy's ranked list against whether its top grasp "
+                  "lifted (logistic fit, Spearman's ρ with a bootstrap interval; benchmarks.analysis.ap_success).",
+                  ""] + ap_lines
     lines += ["", "## Time per attempt stage (s, mean)", ""]
     stages = sorted({k for s in summaries for k in s["time_s"]})
     if stages:
