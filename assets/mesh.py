@@ -12,12 +12,16 @@ Safe repair (``REPAIR_VERSION`` is part of every cache key, bump it when this ch
     4. fill holes that trimesh can close with a fan (small scan holes).
 A mesh that is still open after this is accepted (``watertight=False`` in the report): its volume is
 then approximate and mass properties come from the convex hulls instead (see ``assets.physics``).
+Whatever was repaired, and a mesh that stays open or holds several separate bodies (kept as one rigid
+object), is reported once per file and process with a warning naming the object (:func:`repair_warning`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+
+import warnings
 
 import numpy as np
 import trimesh
@@ -101,6 +105,26 @@ def repair_mesh(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, dict]:
     return m, {"faces_removed": removed, "fragments_dropped": dropped, "holes_filled": len(m.faces) != before}
 
 
+_WARNED: set[str] = set()
+
+
+def repair_warning(name: str, path: Path, info: dict, watertight: bool, bodies: int) -> str | None:
+    """The sentence saying what :func:`repair_mesh` did to ``name``'s mesh, or None when nothing needed saying."""
+    done = []
+    if info["faces_removed"]:
+        done.append(f"removed {info['faces_removed']} degenerate or duplicate faces")
+    if info["fragments_dropped"]:
+        done.append(f"dropped {info['fragments_dropped']} disconnected fragments (each < "
+                    f"{100 * MIN_FRAGMENT_AREA_FRACTION:g} % of the surface)")
+    if info["holes_filled"]:
+        done.append("filled holes")
+    if not watertight:
+        done.append("it is still open, so its mass properties come from its convex hulls")
+    if bodies > 1:
+        done.append(f"it holds {bodies} separate bodies, simulated as one rigid object")
+    return f"object {name!r}: mesh {path}: " + "; ".join(done) if done else None
+
+
 def check_size(extents: np.ndarray, name: str, path: Path, scale: float) -> None:
     """Raises MeshError when the largest extent is outside [MIN_EXTENT_M, MAX_EXTENT_M]; suggests a scale."""
     size = float(np.max(extents))
@@ -144,6 +168,10 @@ def load_mesh(path: Path, name: str, scale: float = 1.0) -> tuple[MeshData, Mesh
                         f"({info['faces_removed']} degenerate/duplicate faces removed); the mesh is unusable")
     extents = mesh.extents
     check_size(extents, name, path, scale)
+    message = repair_warning(name, path, info, bool(mesh.is_watertight), len(mesh.split(only_watertight=False)))
+    if message is not None and str(path) not in _WARNED:
+        _WARNED.add(str(path))
+        warnings.warn(message, stacklevel=2)
     report = MeshReport(path=str(path), scale=float(scale), watertight=bool(mesh.is_watertight),
                         volume=float(abs(mesh.volume)), extents=tuple(float(e) for e in extents), **info)
     return MeshData(np.asarray(mesh.vertices), np.asarray(mesh.faces)), report

@@ -89,3 +89,20 @@ def test_repair_merges_duplicates_drops_debris_and_fixes_winding():
     assert repaired.is_watertight and repaired.is_winding_consistent
     assert repaired.volume == pytest.approx(0.05 ** 3, rel=1e-6)
     assert len(repaired.vertices) == 8
+
+
+def test_repairs_open_meshes_and_several_bodies_are_reported_naming_the_object(tmp_path):
+    two = trimesh.util.concatenate([trimesh.creation.box(extents=[0.04] * 3),
+                                    trimesh.creation.box(extents=[0.04] * 3).apply_translation([0.1, 0, 0])])
+    open_box = trimesh.creation.box(extents=[0.05] * 3)
+    open_box.update_faces(np.arange(len(open_box.faces)) != 0)  # one face missing
+    with pytest.warns(UserWarning, match=r"object 'pair'.*2 separate bodies"):
+        load_mesh(_write(tmp_path / "pair.stl", two), "pair")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a clean mesh is loaded silently
+        _, report = load_mesh(_write(tmp_path / "clean.stl", trimesh.creation.box(extents=[0.05] * 3)), "clean")
+    assert report.watertight
+    with pytest.warns(UserWarning, match=r"object 'lid'.*(filled holes|still open)"):
+        load_mesh(_write(tmp_path / "lid.stl", open_box), "lid")
