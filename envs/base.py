@@ -79,6 +79,8 @@ class GraspEnv(gym.Env):
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "rgb_array_list"], "render_fps": 25}
     config_cls: ClassVar[type[EnvConfig]] = EnvConfig
+    #: Whether ``_settle_scene``'s result may come from the settled-scene cache (its info must be str → float).
+    settled_scenes_cacheable: ClassVar[bool] = True
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -129,7 +131,7 @@ class GraspEnv(gym.Env):
 
     def _settled(self, assets: tuple[ObjectAsset, ...], poses: list[np.ndarray]) -> dict[str, float]:
         """Settles the fresh scene, or restores its settled state from the scene cache (``scene_cache``)."""
-        if not self.config.scene_cache:
+        if not (self.config.scene_cache and self.settled_scenes_cacheable):
             return self._settle_scene(self._sim)
         from envs import scene_cache
 

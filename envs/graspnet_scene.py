@@ -159,6 +159,8 @@ class GraspNetSceneEnv(GraspEnv):
     def _layout(self, rng: np.random.Generator):
         return self._scene_assets, list(self._scene[1]), {"scene_id": int(self.config.scene_id), "ann_id": int(self.config.ann_id)}
 
+    settled_scenes_cacheable = False  # annotated poses barely move; its info holds per-slot displacements
+
     def _settle_scene(self, sim: Simulator) -> dict:
         before = [np.array(s.T_world_obj) for s in sim.object_states()]
         speed = float(sim.settle(max_time=self.config.settle_time))

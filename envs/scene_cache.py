@@ -59,11 +59,11 @@ def load_settled(key: str, sim: Simulator) -> dict[str, float] | None:
     if state.shape != snap.state.shape:
         return None
     sim.restore(Snapshot(state, frozenset(), bool(data["walls"]), None))
-    return {str(k): float(v) for k, v in json.loads(str(data["info"])).items()}
+    return json.loads(str(data["info"]))
 
 
 def save_settled(key: str, sim: Simulator, info: Mapping[str, float]) -> None:
-    """Stores ``sim``'s current (settled) state and ``info`` under ``key``."""
+    """Stores ``sim``'s current (settled) state and ``info`` (str → float, as JSON) under ``key``."""
     snap = sim.snapshot()
     save_npz(cache_root() / KIND / f"{key}.npz",
              {"state": snap.state, "walls": np.array(snap.walls), "info": np.array(json.dumps(dict(info)))}, key)

@@ -23,6 +23,9 @@ from sim.drivers import HandDriver
 from sim.index import SceneIndex
 from sim.types import Outcome
 
+#: The reason of a ``slipped`` attempt that kept the object through the hold and lost it in the tug test.
+LOST_IN_TUG = "lost during tug"
+
 _WATCHED = (
     mujoco.mjtWarning.mjWARN_BADQACC,
     mujoco.mjtWarning.mjWARN_BADQVEL,

@@ -1,5 +1,6 @@
 """Shared fixtures."""
 
+import graspfom  # noqa: F401  (before any test module imports mujoco: selects headless EGL rendering)
 import numpy as np
 import pytest
 

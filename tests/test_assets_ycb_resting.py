@@ -70,12 +70,18 @@ def _watch(sim: Simulator, settle_s: float) -> tuple[float, float, float]:
     return max(speeds), min(lows), max(lows)
 
 
+#: The thin-walled containers whose first decomposition filled their cavity, decomposed again without the
+#: 16-part cap (assets.hulls.CoacdParams.refine_volume_ratio).
+REFINED = {"024_bowl", "025_mug", "065-b_cups", "065-d_cups"}
+
+
 def test_every_ycb_object_loads_with_properties(ycb):
     assert len(ycb) == 23
     for name in ycb.names:
         a = ycb.get(name)
         assert a.metadata["hull_origin"] == "shipped"
-        assert 1 <= len(a.collision) <= 16 and all(len(p.vertices) <= 64 + 8 for p in a.collision)
+        assert 1 <= len(a.collision) <= (300 if name in REFINED else 16), (name, len(a.collision))
+        assert all(len(p.vertices) <= 64 + 8 for p in a.collision)
         assert 0.005 < a.mass < 1.0 and np.all(np.linalg.eigvalsh(a.inertia) > 0)
         assert a.friction == 0.8 and a.graspnet_id is not None
 

@@ -34,7 +34,6 @@ import numpy as np
 
 from assets.physical_labels import PhysicalLabels, load_physical_labels, physical_label_key, save_physical_labels
 from assets.types import ObjectAsset
-from benchmarks.calibration.singulated import LOST_IN_TUG
 from graspfom.errors import ConfigError
 from graspfom.grasp import GraspGroup
 from graspfom.grasp.annotate import AnnotatorConfig, labels_to_grasps
@@ -122,6 +121,7 @@ def validate_object(asset: ObjectAsset, params: LabelValidation | None = None,
     from assets.sdf import object_grasp_labels
     from envs.layouts import single_layout
     from sim import Outcome, Simulator
+    from sim.outcome import LOST_IN_TUG
 
     params = params or LabelValidation()
     config = validation_sim_config()

@@ -29,9 +29,6 @@ import numpy as np
 
 from graspfom.errors import ConfigError
 
-#: Reason of a ``slipped`` attempt that lost the object only in the tug test (it held through the hold).
-LOST_IN_TUG = "lost during tug"
-
 #: Outcome columns of the per-object table, in order (``no_grasp``: the oracle had no candidate).
 OUTCOMES = ("success", "slipped", "empty", "multiple", "collision", "unreachable", "invalid", "no_grasp")
 ROBOTS = ("floating", "panda")
@@ -96,6 +93,7 @@ def calibrate_object(cfg: CalibrationConfig, name: str) -> list[dict[str, Any]]:
     """The rows of one object (see the module docstring)."""
     from benchmarks.policies import make_policy
     from graspfom.seeding import EpisodeStreams
+    from sim.outcome import LOST_IN_TUG
 
     env = _env(cfg, name)
     rows: list[dict[str, Any]] = []

@@ -5,6 +5,11 @@
 Measures: raw ``mj_step`` rate of a 5-object scene with the arm, render time per RGB / depth / mask
 frame at 640×360 and 1280×720, scene build and first-render cost, wall time of one grasp attempt by
 stage, and the slip of a held 0.3 kg box over the 1 s hold. Single-threaded (OMP_NUM_THREADS=1).
+
+``--calibration`` adds the cost of the calibrated physics in one run: a settled pile of the YCB objects
+whose hulls the concavity refinement changed (bowl, mug, both cups) plus a can, stepped at rest and through
+one attempt, with the previous physics (hulls without the refinement, 20 N grip) and the current one. The
+previous hulls are CoACD-built into the cache the first time (a few minutes).
 """
 
 from __future__ import annotations
@@ -91,10 +96,63 @@ def bench_attempts(robot: str, n: int) -> tuple[dict[str, float], list[str], flo
     return {k: float(np.mean(v)) for k, v in stages.items()}, outcomes, float(np.mean(builds)), slip
 
 
+REFINED = ("024_bowl", "025_mug", "065-b_cups", "065-d_cups", "005_tomato_soup_can")
+
+
+def calibration_pile(previous: bool, seed: int):
+    """A settled Clutter-v0 pile of :data:`REFINED` with the previous or the current physics."""
+    import dataclasses
+
+    import gymnasium
+
+    import graspfom  # noqa: F401
+    from assets.builder import BuildConfig
+    from assets.hulls import CoacdParams
+    from assets.sets import load_object_set
+
+    kwargs = {"objects": list(REFINED), "scene_cache": False}
+    if previous:
+        config = BuildConfig(coacd=CoacdParams(refine_volume_ratio=None))
+        kwargs["object_set"] = list(load_object_set("ycb", config).subset(list(REFINED)).objects)
+        kwargs["sim_options"] = {"grip_force": 20.0}
+    env = gymnasium.make("GraspFoM-Clutter-v0", **kwargs)
+    env.reset(seed=seed)
+    return env
+
+
+def bench_calibration(seeds: int) -> None:
+    from benchmarks.policies import make_policy
+
+    print(f"== calibrated physics vs previous: pile of {', '.join(REFINED)} ({seeds} seeds) ==")
+    for previous in (True, False):
+        rates, attempts, parts = [], [], 0
+        for seed in range(seeds):
+            env = calibration_pile(previous, seed)
+            sim = env.unwrapped.sim
+            parts = sum(len(a.collision) for a in env.unwrapped.scene_assets)
+            t0 = time.perf_counter()
+            sim.step(2000)
+            rates.append(2000 / (time.perf_counter() - t0))
+            policy = make_policy("topdown")
+            policy.reset(np.random.default_rng(seed))
+            obs = env.unwrapped._observe()
+            t0 = time.perf_counter()
+            env.step(policy(obs).grasps.array[0])
+            attempts.append(time.perf_counter() - t0)
+            env.close()
+        label = "previous (no refinement, 20 N)" if previous else "calibrated (refined hulls, 70 N)"
+        print(f"  {label:34s} {parts:4d} hull parts  at rest {np.mean(rates):8.0f} steps/s  "
+              f"one attempt {np.mean(attempts) * 1e3:7.1f} ms (execute + settle + observe)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--attempts", type=int, default=10)
+    ap.add_argument("--calibration", type=int, default=0, metavar="SEEDS",
+                    help="also compare the calibrated physics with the previous one over SEEDS piles")
     args = ap.parse_args()
+    if args.calibration:
+        bench_calibration(args.calibration)
     print("== mj_step rate, 5 objects at rest, dt 2 ms (noslip 0: transit/approach; 2: close..hold) ==")
     for robot in ("panda", "floating"):
         for noslip in (0, 2):
