@@ -68,13 +68,32 @@ def test_oracle_never_repeats_a_grasp_that_failed_on_an_unchanged_object():
         assert len(second.grasps) >= 1
         again = second.grasps.transformed(invert_transform(T_obj))
         assert not near_grasps(again, g1, 0.01, np.deg2rad(20.0)).any()
-        # Once the object moves, the failure no longer applies and the same grasp is proposed again.
+        # Once the object moves, the failure no longer bans the grasp: it is still offered, ranked lower.
         T_moved = T_obj.copy()
         T_moved[0, 3] += 0.01
         base.sim.set_object_pose(0, T_moved)
         third = oracle.candidates()
         back = third.grasps.transformed(invert_transform(base.sim.object_pose(0)))
-        assert near_grasps(back[:1], g1, 0.003, np.deg2rad(2.0)).all()
+        again = near_grasps(back, g1, 0.003, np.deg2rad(2.0))
+        assert again.any() and not again[0]
+        assert third.grasps.scores[again].max() < first.grasps.scores[0] - oracle.config.repeat_weight + 1e-6
+    finally:
+        env.close()
+
+
+def test_oracle_demotes_a_grasp_whose_object_moved_during_the_failed_attempt():
+    env, oracle, obs = _oracle_env("004_sugar_box")
+    try:
+        base = env.unwrapped
+        T_obj = base.sim.object_pose(0)
+        g1 = invert_transform(T_obj) @ oracle(obs).grasps.transformed(base.T_world_cam).poses[0]
+        T_moved = T_obj.copy()
+        T_moved[1, 3] += 0.02  # the attempt pushed it (a slip drops it elsewhere): still on the table
+        base.sim.set_object_pose(0, T_moved)
+        cand = oracle.candidates()
+        back = cand.grasps.transformed(invert_transform(base.sim.object_pose(0)))
+        assert not near_grasps(back[:1], g1, 0.01, np.deg2rad(20.0)).any()
+        assert near_grasps(back, g1, 0.003, np.deg2rad(2.0)).any()  # demoted, not banned
     finally:
         env.close()
 
@@ -138,3 +157,22 @@ def test_a_small_calibration_run_writes_the_per_object_table(tmp_path):
     assert (tmp_path / "calibration.png").stat().st_size > 0
     rerun = run_calibration(cfg, tmp_path, workers=1)  # resumes: nothing is run again
     assert rerun.read_text() == text
+
+
+def test_oracle_ranks_objects_that_others_rest_on_last():
+    env = gymnasium.make("GraspFoM-Clutter-v0", width=320, height=180)
+    try:
+        env.reset(seed=0, options={"episode": 3})  # the mustard bottle carries the banana and the cracker box
+        supports = env.unwrapped.sim.supporting_slots()
+        assert supports, "this pile has an object resting on another"
+        for weight in (0.0, 10.0):
+            oracle = make_policy("oracle", {"load_weight": weight}, env=env)
+            oracle.reset(np.random.default_rng(0))
+            cand = oracle.candidates()
+            slots = cand.grasps.object_ids.astype(int)
+            assert (cand.loaded == np.array([bool(supports.get(s)) for s in slots])).all()
+            if weight:
+                assert cand.loaded.any() and not cand.loaded[0]
+                assert (np.diff(cand.loaded.astype(int)) >= 0).all()  # every unloaded grasp first
+    finally:
+        env.close()

@@ -22,10 +22,11 @@ Then the best ``reach_checks`` grasps are checked in order as the env would chec
 (:meth:`sim.Simulator.precheck`: the hand's place and the arm's IK at every waypoint); those it would
 report ``unreachable`` are dropped until one passes.
 
-Memory within an episode: when the scene is unchanged since the oracle's last top grasp (its object
-still on the table at the same pose), that grasp failed; it and grasps near it on that object
-(:data:`REPEAT_RADIUS`, :data:`REPEAT_ANGLE`, either finger order) are never proposed again while the
-object stays put.
+Memory within an episode: when the oracle's last top grasp left its object on the table, that grasp
+failed. It and grasps near it on that object (:data:`REPEAT_RADIUS`, :data:`REPEAT_ANGLE`, either finger
+order; in the object's frame) are never proposed again while the object stays put, and rank
+``repeat_weight`` lower for the rest of the episode once it moved (a grasp that slipped once on an object
+will likely slip again wherever the object now lies; it stays available when nothing better is left).
 """
 
 from __future__ import annotations
@@ -73,7 +74,10 @@ class OracleConfig:
     torque_weight: score penalty per unit of gravity torque about the closing axis (the object's weight
         with a 1 cm lever arm), capped at ``max_torque_units`` units.
     max_torque_units: cap of the torque term.
-    load_weight: score penalty of an object that another object rests on.
+    load_weight: score penalty of an object that another object rests on (lifting it lifts both or drags
+        the other along; paired on the 100-episode pile table: see the README's calibration section).
+    repeat_weight: score penalty of a grasp near one that failed on its object earlier in the episode,
+        after the object moved (module docstring).
     clearance: distance [m] every part of the hand keeps from the objects' surface samples on its way in
         (covers the samples' spacing: MuJoCo collides with the hulls, which the samples only approximate).
     table_clearance: distance [m] the swept hand keeps above the table top (the plane test is exact; this
@@ -93,7 +97,8 @@ class OracleConfig:
     physical_weight: float = 1.0
     torque_weight: float = 0.0
     max_torque_units: float = 10.0
-    load_weight: float = 0.0
+    load_weight: float = 1.0
+    repeat_weight: float = 1.0
     clearance: float = 0.003
     table_clearance: float = 0.001
     surface_samples: int = 4000
@@ -165,11 +170,13 @@ class OraclePolicy:
         self._surface: dict[str, np.ndarray] = {}
         self._last: tuple[int, np.ndarray, np.ndarray] | None = None  # slot, T_obj_grasp, T_world_obj
         self._failed: dict[int, tuple[np.ndarray, list[np.ndarray]]] = {}  # slot → (T_world_obj, T_obj_grasp list)
+        self._failed_before: dict[int, list[np.ndarray]] = {}  # slot → T_obj_grasp of failures before it moved
 
     def reset(self, rng: np.random.Generator) -> None:
         self._rng = rng
         self._last = None
         self._failed = {}
+        self._failed_before = {}
 
     def _object_data(self, asset: ObjectAsset) -> tuple[GraspGroup, np.ndarray, np.ndarray]:
         """The object's label grasps (file frame), their physical success probability (0.5 when unknown) and
@@ -194,21 +201,35 @@ class OraclePolicy:
         return grasps, p, self._surface[asset.name]
 
     def _remember_failure(self, poses: Mapping[int, np.ndarray]) -> None:
-        """Books the last top grasp as failed when its object is still there, unmoved."""
+        """Books the last top grasp as failed when its object is still on the table: banned while the object
+        stays at that pose, demoted once it moved (or when it already moved during the attempt)."""
         for slot in [k for k, (T, _) in self._failed.items() if k not in poses or not _same_pose(T, poses[k])]:
-            del self._failed[slot]  # the object moved or left: its failures no longer apply
+            # the object moved or left: its failures no longer ban, they demote
+            self._failed_before.setdefault(slot, []).extend(self._failed.pop(slot)[1])
         if self._last is None or not self.config.avoid_repeats:
             return
         slot, T_obj_grasp, T_then = self._last
         self._last = None
-        if slot in poses and _same_pose(T_then, poses[slot]):
+        if slot not in poses:
+            return  # lifted (or off the table): nothing to remember
+        if _same_pose(T_then, poses[slot]):
             self._failed.setdefault(slot, (poses[slot], []))[1].append(T_obj_grasp)
+        else:
+            self._failed_before.setdefault(slot, []).append(T_obj_grasp)
 
     def _not_repeated(self, slot: int, grasps_obj: GraspGroup) -> np.ndarray:
+        """(N,) bool: not near a grasp that failed on the object at its current pose."""
         keep = np.ones(len(grasps_obj), dtype=bool)
         for T in self._failed.get(slot, (None, []))[1]:
             keep &= ~near_grasps(grasps_obj, T, REPEAT_RADIUS, REPEAT_ANGLE)
         return keep
+
+    def _failed_earlier(self, slot: int, grasps_obj: GraspGroup) -> np.ndarray:
+        """(N,) bool: near a grasp that failed on the object at an earlier pose."""
+        near = np.zeros(len(grasps_obj), dtype=bool)
+        for T in self._failed_before.get(slot, []):
+            near |= near_grasps(grasps_obj, T, REPEAT_RADIUS, REPEAT_ANGLE)
+        return near
 
     def _free(self, grasps: GraspGroup, points: np.ndarray) -> np.ndarray:
         """(N,) bool: collision-free along the approach, tested best first in batches of ``candidates``
@@ -260,9 +281,10 @@ class OraclePolicy:
             if not fresh.any():
                 reasons[s.slot + 1] = "every label grasp near one that failed on this unchanged object"
                 continue
+            earlier = self._failed_earlier(s.slot, grasps)[fresh]
             world, p_phys = grasps[fresh].transformed(s.T_world_obj), p_phys[fresh]
             from_above = -world.approaches[:, 2] >= np.cos(cfg.max_tilt)
-            top, p_phys = world[from_above], p_phys[from_above]
+            top, p_phys, earlier = world[from_above], p_phys[from_above], earlier[from_above]
             if len(top) == 0:
                 reasons[s.slot + 1] = "no label grasp approaches from above"
                 continue
@@ -273,7 +295,7 @@ class OraclePolicy:
             units = np.minimum(torque / (asset.mass * GRAVITY * TORQUE_UNIT_ARM), cfg.max_torque_units)
             loaded = bool(supports.get(s.slot))
             rank = (top.scores + cfg.tilt_weight * -top.approaches[:, 2] + cfg.physical_weight * p_phys
-                    - cfg.torque_weight * units - cfg.load_weight * float(loaded))
+                    - cfg.torque_weight * units - cfg.load_weight * float(loaded) - cfg.repeat_weight * earlier)
             order = np.argsort(-rank, kind="stable")
             top, mu, torque = top[order].with_scores(rank[order]), mu[order], torque[order]
             near = np.concatenate(list(clouds.values()))
