@@ -21,3 +21,14 @@ class PredictedMesh:
 
 def empty_mesh() -> PredictedMesh:
     return PredictedMesh(vertices=np.zeros((0, 3)), faces=np.zeros((0, 3), dtype=np.int64))
+
+
+def surface_points(mesh: PredictedMesh) -> np.ndarray:
+    """(V + F, 3) points on the mesh's surface (its frame, metres): the vertices and the face centroids.
+
+    Deterministic and as dense as the mesh (a marching-cubes mesh spaces them by about half a voxel).
+    """
+    if mesh.is_empty:
+        return np.zeros((0, 3))
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    return np.concatenate([v, v[np.asarray(mesh.faces)].mean(axis=1)])

@@ -35,7 +35,16 @@ def depth_to_points(depth: npt.ArrayLike, K: npt.ArrayLike) -> np.ndarray:
 def voxel_first(points: npt.ArrayLike, voxel: float) -> np.ndarray:
     """Sorted indices of the first point (in input order) in each occupied ``voxel``-sized cell [m]."""
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    _, first = np.unique(np.floor(p / voxel).astype(np.int64), axis=0, return_index=True)
+    if len(p) == 0:
+        return np.zeros(0, dtype=np.int64)
+    cells = np.floor(p / voxel).astype(np.int64)
+    cells -= cells.min(axis=0)
+    span = cells.max(axis=0) + 1
+    if np.prod(span.astype(np.float64)) < 2.0**62:  # one int64 key per cell: a 1-D unique is much faster
+        keys = (cells[:, 0] * span[1] + cells[:, 1]) * span[2] + cells[:, 2]
+        _, first = np.unique(keys, return_index=True)
+    else:
+        _, first = np.unique(cells, axis=0, return_index=True)
     return np.sort(first)
 
 

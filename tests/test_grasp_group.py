@@ -147,3 +147,23 @@ def test_indexing_returns_groups():
     g = _group(6)
     assert len(g[2]) == 1 and len(g[1:4]) == 3 and len(g[g.scores > 0.5]) == int((g.scores > 0.5).sum())
     assert len(GraspGroup.concatenate([g[:2], g[4:]])) == 4
+
+
+def test_nms_over_lazily_accepted_grasps_equals_nms_of_the_accepted_ones():
+    from graspfom.grasp import look_rotation
+
+    rng = np.random.default_rng(0)
+    n = 300
+    R = np.stack([look_rotation(rng.normal(size=3), rng.normal(size=3)) for _ in range(n)])
+    g = GraspGroup.from_poses(R, rng.uniform(-0.05, 0.05, (n, 3)), rng.uniform(0, 0.1, n), depths=0.02,
+                              scores=rng.random(n))
+    ok = rng.random(n) < 0.6
+    asked = []
+
+    def accept(idx):
+        asked.extend(idx.tolist())
+        return ok[idx]
+
+    lazy = g.nms_indices(0.03, 0.5, accept=accept, batch=8)
+    np.testing.assert_array_equal(lazy, np.nonzero(ok)[0][g[ok].nms_indices(0.03, 0.5)])
+    assert len(asked) == len(set(asked)) < n  # each asked once, and not every grasp

@@ -9,16 +9,19 @@ on its way in — each part's box stretched back along x by ``pregrasp`` (grasp 
 fingertips at x = depth, where the simulator places them). ``clearance`` [m] grows every box by that much
 on each side: the distance the hand must keep from everything on its way in.
 
-- :func:`approach_collides`: points (a scene cloud, object surface samples) inside the swept hand;
+- :func:`approach_collides`: points (a scene cloud, object surface samples) inside the swept hand
+  (:class:`Obstacles` indexes a cloud once for many tests);
 - :func:`approach_below_plane`: the swept hand reaching below a horizontal plane (the table top), exactly.
 """
 
 from __future__ import annotations
 
+import itertools
 from typing import Iterator
 
 import numpy as np
 import numpy.typing as npt
+from scipy.spatial import cKDTree
 
 from graspfom.grasp.group import GraspGroup
 from graspfom.grasp.gripper import DEFAULT_GRIPPER, WRIST_LENGTH, WRIST_RADIUS, GripperGeometry
@@ -47,26 +50,97 @@ def swept_boxes(grasps: GraspGroup, open_margin: float, pregrasp: float, gripper
     yield box(d - L - f - WRIST_LENGTH - pregrasp, d - L - f, -r * ones, r * ones, -r, r)
 
 
-def approach_collides(points: npt.ArrayLike, grasps: GraspGroup, open_margin: float, pregrasp: float,
+class Obstacles:
+    """Points (a scene cloud, mesh surface samples; one frame) indexed once for many swept-hand tests.
+
+    Args:
+        points: (P, 3) [m], in the frame of the grasps tested against them.
+    """
+
+    def __init__(self, points: npt.ArrayLike) -> None:
+        self.points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        self.tree = cKDTree(self.points) if len(self.points) else None
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def counts(self, grasps: GraspGroup, open_margin: float, pregrasp: float,
+               gripper: GripperGeometry = DEFAULT_GRIPPER, clearance: float = 0.0, chunk: int = 64) -> np.ndarray:
+        """(N,) number of points strictly inside a box of :func:`swept_boxes` of each grasp.
+
+        Only the points within the bounding sphere of each grasp's swept hand (a KD-tree query) are moved
+        into its frame, ``chunk`` grasps at a time; grasps that share their origin (the candidates of one
+        label point) share one query.
+        """
+        n = len(grasps)
+        out = np.zeros(n, dtype=np.int64)
+        if n == 0 or self.tree is None:
+            return out
+        _, first, inverse = np.unique(grasps.translations, axis=0, return_index=True, return_inverse=True)
+        if len(first) * 2 <= n:
+            return self._counts_by_origin(grasps, first, inverse.reshape(-1), open_margin, pregrasp, gripper,
+                                          clearance)
+        for s in range(0, n, chunk):
+            g = grasps[s : s + chunk]
+            boxes, centres, radii = _bounds(g, open_margin, pregrasp, gripper, clearance)
+            near = self.tree.query_ball_point(centres, radii, return_sorted=False)
+            sizes = np.fromiter(map(len, near), dtype=np.int64, count=len(g))
+            if sizes.sum() == 0:
+                continue
+            idx = np.fromiter(itertools.chain.from_iterable(near), dtype=np.int64, count=int(sizes.sum()))
+            owner = np.repeat(np.arange(len(g)), sizes)
+            local = np.einsum("mi,mij->mj", self.points[idx] - g.translations[owner], g.rotations[owner])
+            inside = np.zeros(len(idx), dtype=bool)
+            for b_lo, b_hi in boxes:
+                inside |= np.all((local > b_lo[owner]) & (local < b_hi[owner]), axis=1)
+            out[s : s + len(g)] = np.bincount(owner[inside], minlength=len(g))
+        return out
+
+    def _counts_by_origin(self, grasps: GraspGroup, first: np.ndarray, inverse: np.ndarray, open_margin: float,
+                          pregrasp: float, gripper: GripperGeometry, clearance: float) -> np.ndarray:
+        boxes, centres, radii = _bounds(grasps, open_margin, pregrasp, gripper, clearance)
+        t, R = grasps.translations, grasps.rotations
+        reach = np.zeros(len(first))
+        np.maximum.at(reach, inverse, np.linalg.norm(centres - t, axis=1) + radii)
+        out = np.zeros(len(grasps), dtype=np.int64)
+        order = np.argsort(inverse, kind="stable")
+        groups = np.split(order, np.cumsum(np.bincount(inverse, minlength=len(first)))[:-1])
+        for o, near in enumerate(self.tree.query_ball_point(t[first], reach, return_sorted=False)):
+            if not near:
+                continue
+            rows = groups[o]
+            local = (self.points[near] - t[first[o]]) @ R[rows].transpose(1, 0, 2).reshape(3, -1)  # (P, G·3)
+            x, y, z = local[:, 0::3], local[:, 1::3], local[:, 2::3]  # (P, G) each
+            inside = np.zeros(x.shape, dtype=bool)
+            for b_lo, b_hi in boxes:
+                lo, hi = b_lo[rows], b_hi[rows]
+                inside |= ((x > lo[:, 0]) & (x < hi[:, 0]) & (y > lo[:, 1]) & (y < hi[:, 1]) & (z > lo[:, 2])
+                           & (z < hi[:, 2]))
+            out[rows] = np.count_nonzero(inside, axis=0)
+        return out
+
+
+def _bounds(grasps: GraspGroup, open_margin: float, pregrasp: float, gripper: GripperGeometry, clearance: float
+            ) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray, np.ndarray]:
+    """The swept boxes, and the centre and radius of a sphere around each grasp's swept hand (grasps' frame)."""
+    boxes = list(swept_boxes(grasps, open_margin, pregrasp, gripper, clearance))
+    lo = np.min([b[0] for b in boxes], axis=0)  # (N, 3) the swept hand's bounding box, grasp frame
+    hi = np.max([b[1] for b in boxes], axis=0)
+    centres = grasps.translations + np.einsum("nij,nj->ni", grasps.rotations, (lo + hi) / 2)
+    return boxes, centres, np.linalg.norm(hi - lo, axis=1) / 2
+
+
+def approach_collides(points: npt.ArrayLike | Obstacles, grasps: GraspGroup, open_margin: float, pregrasp: float,
                       gripper: GripperGeometry = DEFAULT_GRIPPER, min_points: int = 1, chunk: int = 64,
                       clearance: float = 0.0) -> np.ndarray:
-    """(N,) bool: at least ``min_points`` of ``points`` (same frame as ``grasps``) lie in the volume the hand
-    covers on its approach (strictly inside a box of :func:`swept_boxes`).
+    """(N,) bool: at least ``min_points`` of ``points`` (same frame as ``grasps``; an array or prebuilt
+    :class:`Obstacles`) lie in the volume the hand covers on its approach (strictly inside a box of
+    :func:`swept_boxes`).
 
     The fingers are open to min(width + ``open_margin``, max_opening).
     """
-    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    n = len(grasps)
-    counts = np.zeros(n, dtype=np.int64)
-    if n == 0 or len(P) == 0:
-        return counts > 0
-    for s in range(0, n, chunk):
-        g = grasps[s : s + chunk]
-        local = np.einsum("npk,nkj->npj", P[None] - g.translations[:, None], g.rotations)
-        inside = np.zeros(local.shape[:2], dtype=bool)
-        for lo, hi in swept_boxes(g, open_margin, pregrasp, gripper, clearance):
-            inside |= np.all((local > lo[:, None]) & (local < hi[:, None]), axis=-1)
-        counts[s : s + chunk] = np.count_nonzero(inside, axis=1)
+    obstacles = points if isinstance(points, Obstacles) else Obstacles(points)
+    counts = obstacles.counts(grasps, open_margin, pregrasp, gripper, clearance, chunk)
     return counts >= max(int(min_points), 1)
 
 
@@ -91,3 +165,15 @@ def approach_below_plane(grasps: GraspGroup, open_margin: float, pregrasp: float
     """(N,) bool: the swept hand (grown by ``clearance``) reaches below the plane z = ``height`` of the grasps'
     frame (e.g. the table top, z = 0 in world)."""
     return swept_lowest_point(grasps, open_margin, pregrasp, gripper, clearance) < height
+
+
+#: Cloud points less than this above the table top [m] are taken for the table itself (depth noise
+#: included); the exact plane test covers the table, so they can be left out of the point test.
+TABLE_BAND = 0.005
+
+
+def off_table(points: npt.ArrayLike, T_world_frame: npt.ArrayLike, band: float = TABLE_BAND) -> np.ndarray:
+    """(P,) bool: points (in the frame ``T_world_frame`` places in world) higher than ``band`` above z = 0."""
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    T = np.asarray(T_world_frame, dtype=np.float64)
+    return P @ T[2, :3] + T[2, 3] > band

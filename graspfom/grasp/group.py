@@ -15,7 +15,7 @@ A :class:`GraspGroup` owns a private read-only copy of its rows; every method re
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Callable, Iterable
 
 import numpy as np
 import numpy.typing as npt
@@ -187,6 +187,8 @@ class GraspGroup:
     # ------------------------------------------------------------------ new groups
     def _with(self, name: str, values: npt.ArrayLike) -> "GraspGroup":
         rows = self._rows.copy()
+        if len(rows) == 0:
+            return GraspGroup(rows)
         rows[:, COLUMNS[name]] = np.asarray(values, dtype=np.float64).reshape(len(self), -1)
         return GraspGroup(rows)
 
@@ -235,15 +237,22 @@ class GraspGroup:
         """Greedy pose NMS as in graspnetAPI (``grasp_nms``); best first (see :meth:`nms_indices`)."""
         return self[self.nms_indices(translation_thresh, rotation_thresh)]
 
-    def nms_indices(self, translation_thresh: float = 0.03, rotation_thresh: float = np.pi / 6) -> np.ndarray:
+    def nms_indices(self, translation_thresh: float = 0.03, rotation_thresh: float = np.pi / 6,
+                    accept: Callable[[np.ndarray], np.ndarray] | None = None, batch: int = 16) -> np.ndarray:
         """Indices into this group of the grasps greedy pose NMS keeps (graspnetAPI ``grasp_nms``), best first.
 
         A later grasp is dropped when both ``|t_a − t_b| < translation_thresh`` [m] and the geodesic
         rotation distance ``< rotation_thresh`` [rad] (strict). Width and depth play no part and there
         is no symmetry handling; equal scores keep their input order. Up to :data:`PAIRWISE_NMS_MAX`
         grasps the pairwise matrices are computed at once, above it row by row (same result).
+
+        ``accept(indices) -> bool array``: NMS over the accepted grasps only (the same result as NMS of the
+        group filtered by ``accept``), asked lazily, ``batch`` unsuppressed grasps at a time in score order,
+        so an expensive test (a collision check) runs on few more grasps than NMS keeps.
         """
         order = np.argsort(-self.scores, kind="stable")
+        if accept is not None:
+            return self._nms_accepted(order, translation_thresh, rotation_thresh, accept, batch)
         n = len(order)
         if n <= 1:
             return order
@@ -267,6 +276,29 @@ class GraspGroup:
             close_r = np.arccos(np.clip((R[rest] @ R[i] - 1.0) / 2.0, -1.0, 1.0)) < rotation_thresh
             alive[rest[close_t & close_r]] = False
         return order[alive]
+
+    def _nms_accepted(self, order: np.ndarray, translation_thresh: float, rotation_thresh: float,
+                      accept: Callable[[np.ndarray], np.ndarray], batch: int) -> np.ndarray:
+        t, R = self.translations[order], self.rotations[order].reshape(-1, 9)
+        n = len(order)
+        alive = np.ones(n, dtype=bool)
+        verdict = np.zeros(n, dtype=np.int8)  # 0 untested, 1 accepted, -1 refused
+        kept = []
+        for i in range(n):
+            if not alive[i]:
+                continue
+            if verdict[i] == 0:
+                ask = np.nonzero(alive[i:] & (verdict[i:] == 0))[0][: max(int(batch), 1)] + i
+                verdict[ask] = np.where(np.asarray(accept(order[ask]), dtype=bool), 1, -1)
+            if verdict[i] < 0:
+                continue
+            kept.append(i)
+            rest = np.nonzero(alive[i + 1 :])[0] + i + 1
+            if rest.size:
+                close_t = np.linalg.norm(t[rest] - t[i], axis=1) < translation_thresh
+                close_r = np.arccos(np.clip((R[rest] @ R[i] - 1.0) / 2.0, -1.0, 1.0)) < rotation_thresh
+                alive[rest[close_t & close_r]] = False
+        return order[np.asarray(kept, dtype=np.int64)]
 
     # ------------------------------------------------------------------ robot TCP
     def tcp_poses(self) -> np.ndarray:

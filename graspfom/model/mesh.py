@@ -1,40 +1,112 @@
-"""Decode a latent into a triangle mesh in the camera frame (marching cubes on H_surf logits).
+"""Decode latents into triangle meshes in the camera frame (marching cubes on H_surf logits).
 
 The occupancy logits are evaluated on a ``resolution``³ grid of voxel-centre samples over the latent
 cube p̄ ∈ [-1, 1]³, the zero level set is extracted with scikit-image's ``marching_cubes`` and the
 vertices are mapped back with p = β + (γ / 2) R_cam_lat p̄. 3D Gaussian output is out of scope.
+
+:func:`extract_meshes` does it for a batch of objects coarse-to-fine: the logits on every ``coarse``-th
+grid point first (one batched query for all objects), then, in one more batched query, every grid point
+of the coarse cells whose corner logits do not all lie more than ``margin`` from the level on one side —
+the cells the surface can cross. Elsewhere the grid takes the trilinear interpolation of the coarse
+logits, which keeps their (common) side of the level, so marching cubes sees the same surface as on the
+dense grid wherever the field is smooth at the coarse spacing. ``coarse=1`` evaluates every grid point.
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from graspfom.meshes import PredictedMesh, empty_mesh  # noqa: F401  (re-exported)
 
 PredictedSurface = Callable[[torch.Tensor], torch.Tensor]
 
 
-@torch.no_grad()
-def extract_mesh(logits_fn: PredictedSurface, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray,
-                 resolution: int = 48, level: float = 0.0, chunk: int = 32768) -> PredictedMesh:
-    """Mesh of {logit > level}; ``logits_fn`` maps (1, Q, 3) p̄ → (1, Q) logits (one object).
+def _axis(resolution: int) -> np.ndarray:
+    """Voxel-centre coordinates p̄ of the grid indices 0..resolution-1 (index j ↦ (j + 0.5) / res · 2 − 1)."""
+    return (np.arange(resolution) + 0.5) / resolution * 2.0 - 1.0
 
-    Returns an empty mesh when the level set does not cross the grid (nothing or everything inside).
-    """
+
+def _mesh_from_volume(volume: np.ndarray, level: float, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray
+                      ) -> PredictedMesh:
     from skimage.measure import marching_cubes  # optional dependency: scikit-image
 
-    axis = (np.arange(resolution) + 0.5) / resolution * 2.0 - 1.0
-    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
-    q = torch.as_tensor(grid, dtype=torch.float32)[None]
-    values = torch.cat([logits_fn(q[:, s : s + chunk]) for s in range(0, q.shape[1], chunk)], dim=1)
-    volume = values[0].reshape(resolution, resolution, resolution).double().numpy()
+    resolution = volume.shape[0]
     padded = np.pad(volume, 1, constant_values=min(float(volume.min()), level) - 1.0)
     if not (padded.min() < level < padded.max()):
         return empty_mesh()
     verts, faces, _, _ = marching_cubes(padded, level=level, spacing=(2.0 / resolution,) * 3)
-    p_bar = verts + (axis[0] - 2.0 / resolution)  # padded index j ↔ voxel centre axis[j − 1]
+    p_bar = verts + (_axis(resolution)[0] - 2.0 / resolution)  # padded index j ↔ voxel centre axis[j − 1]
     vertices = 0.5 * scale * p_bar @ np.asarray(R_cam_lat).T + np.asarray(shift)
     return PredictedMesh(vertices=vertices, faces=faces[:, ::-1].astype(np.int64).copy())
+
+
+@torch.no_grad()
+def extract_mesh(logits_fn: PredictedSurface, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray,
+                 resolution: int = 48, level: float = 0.0, chunk: int = 32768) -> PredictedMesh:
+    """Mesh of {logit > level} on the dense grid; ``logits_fn`` maps (1, Q, 3) p̄ → (1, Q) logits (one object).
+
+    Returns an empty mesh when the level set does not cross the grid (nothing or everything inside).
+    """
+    axis = _axis(resolution)
+    grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+    q = torch.as_tensor(grid, dtype=torch.float32)[None]
+    values = torch.cat([logits_fn(q[:, s : s + chunk]) for s in range(0, q.shape[1], chunk)], dim=1)
+    volume = values[0].reshape(resolution, resolution, resolution).double().numpy()
+    return _mesh_from_volume(volume, level, scale, shift, R_cam_lat)
+
+
+def _refine_indices(coarse_values: np.ndarray, stride: int, resolution: int, level: float, margin: float
+                    ) -> np.ndarray:
+    """(M, 3) grid indices of every point of the coarse cells the surface may cross (see the module docstring)."""
+    c = coarse_values
+    corners = np.stack([c[i : i + c.shape[0] - 1, j : j + c.shape[1] - 1, k : k + c.shape[2] - 1]
+                        for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+    active = ~((corners.min(axis=0) > level + margin) | (corners.max(axis=0) < level - margin))
+    cells = np.argwhere(active)  # (A, 3) coarse cell indices
+    if len(cells) == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    offsets = np.stack(np.meshgrid(*[np.arange(stride + 1)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    idx = (cells[:, None, :] * stride + offsets[None]).reshape(-1, 3)
+    idx = idx[(idx < resolution).all(axis=1)]
+    flat = np.unique((idx[:, 0] * resolution + idx[:, 1]) * resolution + idx[:, 2])
+    return np.stack(np.unravel_index(flat, (resolution,) * 3), axis=1)
+
+
+@torch.no_grad()
+def extract_meshes(logits_fn: Callable[[torch.Tensor], torch.Tensor], scales: Sequence[float],
+                   shifts: Sequence[np.ndarray], rotations: Sequence[np.ndarray], resolution: int = 48,
+                   coarse: int = 3, margin: float = 2.0, level: float = 0.0) -> list[PredictedMesh]:
+    """Meshes of B objects coarse-to-fine (module docstring); ``logits_fn`` maps (B, Q, 3) p̄ → (B, Q) logits.
+
+    ``scales`` (γ), ``shifts`` (β) and ``rotations`` (R_cam_lat) place each object's cube in the camera frame.
+    """
+    b = len(scales)
+    if b == 0:
+        return []
+    if coarse <= 1:
+        return [extract_mesh(lambda q, i=i: logits_fn(q.expand(b, -1, -1))[i : i + 1], scales[i], shifts[i],
+                             rotations[i], resolution, level) for i in range(b)]
+    n_coarse = -(-(resolution - 1) // coarse) + 1  # coarse lattice reaches (or passes) the last grid index
+    axis_c = (np.arange(n_coarse) * coarse + 0.5) / resolution * 2.0 - 1.0
+    lattice = np.stack(np.meshgrid(axis_c, axis_c, axis_c, indexing="ij"), -1).reshape(-1, 3)
+    q = torch.as_tensor(lattice, dtype=torch.float32)[None].expand(b, -1, -1)
+    coarse_vals = logits_fn(q).reshape(b, n_coarse, n_coarse, n_coarse)
+    size = (n_coarse - 1) * coarse + 1
+    dense = F.interpolate(coarse_vals[:, None], size=(size,) * 3, mode="trilinear", align_corners=True)
+    volumes = dense[:, 0, :resolution, :resolution, :resolution].double().numpy().copy()
+    coarse_np = coarse_vals.double().numpy()
+    refine = [_refine_indices(coarse_np[i], coarse, resolution, level, margin) for i in range(b)]
+    m = max(len(r) for r in refine)
+    if m:
+        axis = _axis(resolution)
+        pts = np.zeros((b, m, 3))
+        for i, r in enumerate(refine):
+            pts[i, : len(r)] = axis[r]
+        fine = logits_fn(torch.as_tensor(pts, dtype=torch.float32)).double().numpy()
+        for i, r in enumerate(refine):
+            volumes[i][r[:, 0], r[:, 1], r[:, 2]] = fine[i, : len(r)]
+    return [_mesh_from_volume(volumes[i], level, scales[i], shifts[i], rotations[i]) for i in range(b)]
