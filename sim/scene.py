@@ -13,13 +13,14 @@ import numpy as np
 
 from assets.types import ObjectAsset
 from graspfom.grasp import DEFAULT_GRIPPER
+from graspfom.grasp.reach import PANDA_BASE as _REACH_BASE
 from sim.camera import camera_spec_params
 from sim.config import SimConfig
 from sim.objects import ObjectContact, add_object
 from sim.robot import add_floating_hand, add_panda
 
-#: Panda base position in world [m]; reaches the workspace centre at 0.5 m.
-PANDA_BASE = (-0.50, 0.0, 0.0)
+#: Panda base position in world [m]; reaches the workspace centre at 0.5 m (defined with the analytic reach model).
+PANDA_BASE = _REACH_BASE
 #: Floating-hand park position of the tcp [m]: above and behind the workspace, out of view.
 FLOATING_PARK = (-0.30, 0.0, 0.50)
 TABLE_HALF = (0.80, 0.60, 0.025)
