@@ -18,7 +18,7 @@ import numpy as np
 
 from graspfom.grasp import GraspGroup
 from graspfom.meshes import PredictedMesh
-from graspfom.observation import object_clouds, scene_points
+from graspfom.observation import ObjectCloud, camera_pose, object_clouds, scene_points
 
 
 @dataclass(frozen=True)
@@ -60,10 +60,15 @@ class GraspFoMPolicyConfig:
     """Attributes:
     checkpoint: path of a ``graspfom.train`` checkpoint; None = the shipped one.
     max_points: observed points per object passed to the model (subsampled with the policy stream).
-    min_points: objects with fewer visible points get no grasps (the reason is reported).
-    meshes: also decode each object's mesh (camera frame) for reconstruction metrics.
+    min_points: objects with fewer visible points (pixels with depth) get no grasps (the reason is reported).
+    meshes: also decode each object's mesh (camera frame) for reconstruction metrics and the approach filter.
     scene_collision: reject hands that contain observed scene points (table, other objects).
-    max_grasps: length of the returned ranked list.
+    max_grasps: length of the returned ranked list; None returns every grasp (the approach filter, which
+        re-ranks and tests them, makes the cut).
+    border_objects: also grasp objects whose mask touches the image border (cut off, so their extent and
+        hidden back are unknown); by default they get no grasps and a reason.
+    preset: a ``graspfom.model.MODEL_PRESETS`` name the checkpoint must have been trained with: a checkpoint
+        whose config differs is refused, naming each differing field (None: any config).
     model: inference-time ModelConfig overrides (``graspfom.model.infer.INFERENCE_FIELDS``).
     """
 
@@ -72,8 +77,17 @@ class GraspFoMPolicyConfig:
     min_points: int = 30
     meshes: bool = True
     scene_collision: bool = True
-    max_grasps: int = 50
+    max_grasps: int | None = 50
+    border_objects: bool = False
+    preset: str | None = None
     model: Mapping[str, Any] = field(default_factory=dict)
+
+
+def border_labels(mask: np.ndarray) -> set[int]:
+    """Mask labels (> 0) with a pixel on the image border."""
+    m = np.asarray(mask)
+    ring = np.concatenate([m[0], m[-1], m[:, 0], m[:, -1]])
+    return {int(v) for v in np.unique(ring) if v > 0}
 
 
 class GraspFoMPolicy:
@@ -82,6 +96,7 @@ class GraspFoMPolicy:
     name = "graspfom"
 
     def __init__(self, config: GraspFoMPolicyConfig | None = None) -> None:
+        from graspfom.model import MODEL_PRESETS, load_checkpoint
         from graspfom.model.infer import GraspFoMPredictor
 
         self.config = config or GraspFoMPolicyConfig()
@@ -90,27 +105,59 @@ class GraspFoMPolicy:
             raise FileNotFoundError(
                 f"GraspFoM checkpoint {path} does not exist; pass checkpoint=PATH or train one with "
                 "`python -m graspfom.train` (see assets/data/checkpoints/MODEL_CARD.md)")
-        self.predictor = GraspFoMPredictor.from_checkpoint(str(path), overrides=self.config.model)
+        preset = self.config.preset
+        if preset is not None and preset not in MODEL_PRESETS:
+            raise ValueError(f"GraspFoMPolicyConfig.preset {preset!r} is not a model preset; known: {sorted(MODEL_PRESETS)}")
+        model, _ = load_checkpoint(path, expected_config=MODEL_PRESETS[preset] if preset else None)
+        self.predictor = GraspFoMPredictor(model, overrides=self.config.model)
         self._rng = np.random.default_rng(0)
 
     def reset(self, rng: np.random.Generator) -> None:
         self._rng = rng
+
+    def usable_clouds(self, obs: Mapping[str, np.ndarray]) -> tuple[list[ObjectCloud], dict[int, str]]:
+        """The objects the model is given, and label → why each other labelled object is left out."""
+        cfg = self.config
+        mask = np.asarray(obs["mask"])
+        clouds = object_clouds(obs, min_points=1, max_points=cfg.max_points, rng=self._rng)
+        reasons = {int(v): "no pixel with depth (holes or no return)" for v in np.unique(mask) if v > 0}
+        cut = set() if cfg.border_objects else border_labels(mask)
+        usable = []
+        for c in clouds:
+            n = int(np.count_nonzero((mask == c.label) & (np.asarray(obs["depth"]) > 0)))
+            if n < cfg.min_points:
+                reasons[c.label] = f"only {n} visible points with depth; need >= {cfg.min_points}"
+            elif c.label in cut:
+                reasons[c.label] = "cut off by the image border (its extent is unknown)"
+            else:
+                reasons.pop(c.label)
+                usable.append(c)
+        return usable, reasons
 
     def __call__(self, obs: Mapping[str, np.ndarray]) -> PolicyOutput:
         from graspfom.model.infer import ObjectObservation
 
         t0 = time.perf_counter()
         cfg = self.config
-        clouds = object_clouds(obs, min_points=cfg.min_points, max_points=cfg.max_points, rng=self._rng)
+        clouds, reasons = self.usable_clouds(obs)
         observations = [ObjectObservation(c.points, c.normals, c.colors, object_id=c.label - 1) for c in clouds]
         scene = scene_points(obs, stride=3) if cfg.scene_collision else None
+        T_world_cam = camera_pose(obs) if "T_world_cam" in obs else None
         t1 = time.perf_counter()
-        preds = self.predictor.predict(observations, self._rng, with_mesh=cfg.meshes, scene_points=scene)
+        preds = self.predictor.predict(observations, self._rng, with_mesh=cfg.meshes, scene_points=scene,
+                                       T_world_cam=T_world_cam)
         t2 = time.perf_counter()
-        reasons = {c.label: p.reason for c, p in zip(clouds, preds) if p.reason}
+        reasons.update({c.label: p.reason for c, p in zip(clouds, preds) if p.reason})
         meshes = {c.label: p.mesh for c, p in zip(clouds, preds) if p.mesh is not None and not p.mesh.is_empty}
-        grasps = GraspGroup.concatenate([p.grasps for p in preds]).sorted()[: cfg.max_grasps]
+        grasps = GraspGroup.concatenate([p.grasps for p in preds]).sorted()
+        if cfg.max_grasps is not None:
+            grasps = grasps[: cfg.max_grasps]
         if not clouds:
             reasons[0] = "no object has enough visible points"
-        return PolicyOutput(grasps, meshes=meshes, reasons=reasons,
-                            timings={"prepare": t1 - t0, "model": t2 - t1})
+        timings = {"prepare": t1 - t0, "model": t2 - t1}
+        stages = next((p.timings for p in preds if p.timings), None)
+        if stages is not None:
+            timings["model_encode"] = stages.get("encode_and_denoise_batch", 0.0)
+            timings["model_mesh"] = stages.get("mesh_batch", 0.0)
+            timings["model_grasps"] = float(sum(p.timings.get("decode", 0.0) for p in preds))
+        return PolicyOutput(grasps, meshes=meshes, reasons=reasons, timings=timings)

@@ -13,7 +13,7 @@ from scipy.spatial import cKDTree
 from graspfom.grasp import DEFAULT_GRIPPER, look_rotation, make_transform
 from graspfom.model import MODEL_PRESETS, GraspFoM, GraspFoMPredictor, ObjectObservation, PriorOutput
 from graspfom.model.anchors import encode_pose_targets
-from graspfom.model.infer import hand_collisions, hand_frame_points, local_widths
+from graspfom.model.infer import centred_widths, hand_collisions, hand_frame_points, local_widths
 from graspfom.model.synthetic import splat_partial_view
 
 CFG = MODEL_PRESETS["gfom-tiny"]
@@ -48,8 +48,12 @@ def test_ycb_observations_give_camera_frame_grasps(ycb_views):
         g = pred.grasps
         assert len(g) > 0 and np.all(np.diff(g.scores) <= 0) and np.all(g.object_ids == obs.object_id)
         assert np.all((g.widths >= 0) & (g.widths <= DEFAULT_GRIPPER.max_opening))
-        d = np.min(np.linalg.norm(g.translations[:, None] - obs.points[None], axis=-1), axis=1)
-        assert d.max() < 1e-9  # origins are observed points in the camera frame
+        # origins are observed points (camera frame) moved along the closing axis to centre the fingers
+        rel = g.translations[:, None] - obs.points[None]  # (G, P, 3)
+        along = np.einsum("gpi,gi->gp", rel, g.rotations[:, :, 1])
+        off_axis = np.linalg.norm(rel - along[..., None] * g.rotations[:, None, :, 1], axis=-1)
+        assert np.all(np.min(np.where(np.abs(along) <= DEFAULT_GRIPPER.max_opening / 2, off_axis, np.inf), axis=1)
+                      < 1e-9)
         assert np.allclose(np.linalg.det(g.rotations), 1.0)
 
 
@@ -122,6 +126,20 @@ def test_width_and_collision_geometry():
     assert np.isclose(local_widths(far, np.array([0.02]), DEFAULT_GRIPPER, margin=0.005)[0], 0.01)
 
 
+def test_centred_widths_do_not_inflate_at_edges_and_reject_what_does_not_fit():
+    y = np.repeat([-0.03, 0.03], 50)  # two walls 6 cm apart
+    pts = np.stack([np.tile(np.linspace(0.0, 0.02, 50), 2), y, np.zeros(100)], axis=1)
+    R, d = np.eye(3)[None], np.array([0.02])
+    edge = hand_frame_points(pts, R, np.array([[0.0, 0.03, 0.0]]))  # the seed on one wall
+    assert np.isclose(local_widths(edge, d, DEFAULT_GRIPPER, margin=0.005)[0], 0.10)  # seed mode: inflated, clipped
+    w, offset, fits = centred_widths(edge, d, DEFAULT_GRIPPER, margin=0.005)
+    assert np.isclose(w[0], 0.07) and np.isclose(offset[0], -0.03) and fits[0]  # centred between the walls
+    wide = hand_frame_points(pts * [1, 3, 1], R, np.zeros((1, 3)))  # walls 18 cm apart
+    assert not centred_widths(wide, d, DEFAULT_GRIPPER, margin=0.005)[2][0]
+    empty = hand_frame_points(pts, R, np.array([[0.0, 0.0, 0.05]]))  # nothing between the fingers
+    assert not centred_widths(empty, d, DEFAULT_GRIPPER, margin=0.005)[2][0]
+
+
 def test_scene_points_veto_hands_that_hit_them(ycb_views):
     p = predictor()
     obs = ycb_views[0]
@@ -150,3 +168,21 @@ def test_normals_from_point_map_of_a_tilted_plane():
     ok = np.isfinite(n).all(-1)
     assert not ok[3, 4] and not ok[3, 5] and ok.sum() > 500
     assert np.allclose(n[ok], n_true, atol=1e-6)
+
+
+def test_coarse_to_fine_meshes_match_the_dense_grid():
+    from graspfom.model.mesh import extract_mesh, extract_meshes
+
+    radii = torch.tensor([0.5, 0.3])  # two objects: balls (logits > 0 inside) of different sizes, one batch
+
+    def logits(q):  # (B, Q, 3) → (B, Q), smooth at the coarse spacing
+        return 8.0 * (radii[:, None] - q.norm(dim=-1))
+
+    shifts, R = [np.zeros(3), np.array([0.1, 0.0, 0.5])], [np.eye(3), np.eye(3)]
+    fast = extract_meshes(logits, [0.2, 0.1], shifts, R, resolution=32, coarse=3, margin=2.0)
+    for i, mesh in enumerate(fast):
+        dense = extract_mesh(lambda q, i=i: logits(q.expand(2, -1, -1))[i : i + 1], [0.2, 0.1][i], shifts[i], R[i], 32)
+        np.testing.assert_array_equal(mesh.faces, dense.faces)
+        np.testing.assert_allclose(mesh.vertices, dense.vertices, atol=1e-9)
+    empty = extract_meshes(lambda q: torch.full(q.shape[:2], -1.0), [0.2], [np.zeros(3)], [np.eye(3)], resolution=16)
+    assert empty[0].is_empty

@@ -117,9 +117,12 @@ def test_end_to_end_frames_on_rendered_view(trained):
     assert np.all(g.object_ids == 7)
     R = g.rotations
     assert np.allclose(R.transpose(0, 2, 1) @ R, np.eye(3), atol=1e-6) and np.allclose(np.linalg.det(R), 1.0)
-    # gripper origins are observed points (camera frame), approaches point into the scene (away from the camera)
-    d_obs = np.min(np.linalg.norm(g.translations[:, None] - view.points[None], axis=-1), axis=1)
-    assert d_obs.max() < 1e-9
+    # gripper origins are observed points (camera frame) moved along the closing axis to centre the fingers,
+    # approaches point into the scene (away from the camera)
+    rel = g.translations[:, None] - view.points[None]
+    along = np.einsum("gpi,gi->gp", rel, R[:, :, 1])
+    off_axis = np.linalg.norm(rel - along[..., None] * R[:, None, :, 1], axis=-1)
+    assert np.all(np.min(np.where(np.abs(along) <= 0.05, off_axis, np.inf), axis=1) < 1e-9)
     rays = g.translations / np.linalg.norm(g.translations, axis=1, keepdims=True)
     assert np.mean(np.sum(g.approaches * rays, axis=1) > 0) >= 0.9
     assert np.all((g.widths >= 0) & (g.widths <= 0.10)) and np.all((g.depths >= 0.01) & (g.depths <= 0.04))

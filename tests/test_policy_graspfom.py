@@ -1,5 +1,8 @@
 """The GraspFoM policy wrapper on a real rendered observation (an untrained tiny model: wrapper behaviour,
-not grasp quality — the shipped checkpoint's quality is tested in test_train_shipped.py)."""
+not grasp quality — the shipped checkpoint's quality is tested in test_train_shipped.py): ranked camera-frame
+grasps and meshes, determinism, and bad input (an empty or tiny mask, an object cut by the image border,
+depth with holes, a corrupt checkpoint or one of another config) answered with fewer or no grasps and the
+reason, or a refusal naming the field — never an unexplained exception."""
 
 import gymnasium
 import numpy as np
@@ -48,9 +51,78 @@ def test_same_stream_same_grasps(tiny_checkpoint, env):
 
 
 def test_closed_loop_episode(tiny_checkpoint, env):
-    policy = make_policy("graspfom", {"checkpoint": tiny_checkpoint, "meshes": "off"})
+    policy = make_policy("graspfom", {"checkpoint": tiny_checkpoint, "meshes": "off", "approach_filter": "off"})
     res = run_episode(env, policy, EpisodeKey("GraspFoM-Clutter-v0", "graspfom", "t", 0, 0))
     assert res.episode.attempts == len(res.attempts) >= 1
+
+
+def test_the_filtered_policy_sees_the_whole_list(tiny_checkpoint, env):
+    obs, _ = env.reset(seed=2)
+    raw = make_policy("graspfom", {"checkpoint": tiny_checkpoint, "approach_filter": "off"})
+    inner = make_policy("graspfom", {"checkpoint": tiny_checkpoint}, env=env).inner
+    assert raw.config.max_grasps == 50 and inner.config.max_grasps is None  # the filter makes the cut
+    assert inner.predictor.config.hand_pregrasp == env.unwrapped.sim_config.pregrasp_distance
+
+
+def _policy(tiny_checkpoint):
+    policy = make_policy("graspfom", {"checkpoint": tiny_checkpoint, "approach_filter": "off"})
+    policy.reset(np.random.default_rng(0))
+    return policy
+
+
+def test_empty_and_tiny_masks_give_reasons(tiny_checkpoint, env):
+    obs, _ = env.reset(seed=2)
+    policy = _policy(tiny_checkpoint)
+    empty = policy({**obs, "mask": np.zeros_like(obs["mask"])})
+    assert len(empty.grasps) == 0 and "no object has enough visible points" in empty.reasons[0]
+    labels = [int(v) for v in np.unique(obs["mask"]) if v > 0]
+    tiny = obs["mask"].copy()
+    rows, cols = np.nonzero(tiny == labels[0])
+    tiny[tiny == labels[0]] = 0
+    tiny[rows[:5], cols[:5]] = labels[0]
+    out = policy({**obs, "mask": tiny})
+    assert "only 5 visible points" in out.reasons[labels[0]] and labels[0] - 1 not in set(out.grasps.object_ids)
+
+
+def test_an_object_cut_by_the_border_and_depth_holes_give_reasons(tiny_checkpoint, env):
+    obs, _ = env.reset(seed=2)
+    policy = _policy(tiny_checkpoint)
+    label = int(np.bincount(obs["mask"].ravel())[1:].argmax()) + 1
+    cols = np.nonzero((obs["mask"] == label).any(axis=0))[0]
+    cut = (cols.min() + cols.max()) // 2  # the image now starts in the middle of that object
+    K = np.array(obs["intrinsics"], dtype=np.float64)
+    K[0, 2] -= cut
+    cropped = {**obs, "rgb": obs["rgb"][:, cut:], "depth": obs["depth"][:, cut:], "mask": obs["mask"][:, cut:],
+               "intrinsics": K}
+    out = policy(cropped)
+    assert "cut off by the image border" in out.reasons[label] and label - 1 not in set(out.grasps.object_ids)
+    holes = obs["depth"].copy()
+    holes[obs["mask"] == label] = 0.0  # no return on that object at all
+    holes[np.random.default_rng(0).random(holes.shape) < 0.3] = 0.0  # and 30 % dropout elsewhere
+    out = policy({**obs, "depth": holes})
+    assert "no pixel with depth" in out.reasons[label] and label - 1 not in set(out.grasps.object_ids)
+
+
+def test_a_noisy_observation_is_answered(tiny_checkpoint):
+    noisy = gymnasium.make("GraspFoM-Clutter-v0", num_objects=3, width=320, height=180, depth_noise=(0.002, 0.2))
+    try:
+        obs, _ = noisy.reset(seed=2)
+        out = make_policy("graspfom", {"checkpoint": tiny_checkpoint}, env=noisy)(obs)
+        assert len(out.grasps) > 0 or 0 in out.reasons
+    finally:
+        noisy.close()
+
+
+def test_corrupt_checkpoints_and_other_configs_are_refused_by_name(tiny_checkpoint, tmp_path):
+    from graspfom.model import CheckpointError
+
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="corrupt"):
+        make_policy("graspfom", {"checkpoint": str(bad)})
+    with pytest.raises(CheckpointError, match=r"another config \(.*d_model: expected 64, checkpoint has 32"):
+        make_policy("graspfom", {"checkpoint": tiny_checkpoint, "preset": "gfom-S"})
+    assert make_policy("graspfom", {"checkpoint": tiny_checkpoint, "preset": "gfom-tiny"})
 
 
 def test_training_time_fields_and_missing_checkpoint_are_explained(tiny_checkpoint, tmp_path):

@@ -44,13 +44,13 @@ def _random(overrides: Mapping[str, Any], env: gym.Env | None) -> Policy:
     return RandomPolicy(apply_overrides(RandomConfig(), overrides))
 
 
-def _approach_filtered(build: Callable[[dict[str, Any]], Policy], overrides: Mapping[str, Any],
+def _approach_filtered(build: Callable[[dict[str, Any], bool], Policy], overrides: Mapping[str, Any],
                        env: gym.Env | None) -> Policy:
-    """``build(own overrides)`` wrapped in the approach filter unless ``approach_filter=off``."""
+    """``build(own overrides, filtered)`` wrapped in the approach filter unless ``approach_filter=off``."""
     from benchmarks.policies.approach_filter import ApproachFilter, split_filter_overrides
 
     own, filter_config = split_filter_overrides(overrides)
-    policy = build(own)
+    policy = build(own, filter_config is not None)
     return policy if filter_config is None else ApproachFilter(policy, filter_config, env_sim_config(env))
 
 
@@ -58,27 +58,39 @@ def _antipodal(overrides: Mapping[str, Any], env: gym.Env | None) -> Policy:
     """AntipodalConfig fields and the approach filter's overrides."""
     from benchmarks.policies.antipodal import AntipodalConfig, AntipodalPolicy
 
-    return _approach_filtered(lambda own: AntipodalPolicy(apply_overrides(AntipodalConfig(), own)), overrides, env)
+    return _approach_filtered(lambda own, _: AntipodalPolicy(apply_overrides(AntipodalConfig(), own)), overrides, env)
 
 
-def _graspfom_policy(overrides: Mapping[str, Any]) -> Policy:
-    """Policy fields (``checkpoint``, ``meshes``, ...) and model fields (``N_ref=2``, ``updater=off``, ...)."""
+def _graspfom_policy(overrides: Mapping[str, Any], sim_config: SimConfig | None = None,
+                     filtered: bool = False) -> Policy:
+    """Policy fields (``checkpoint``, ``meshes``, ...) and model fields (``N_ref=2``, ``updater=off``, ...).
+
+    ``sim_config``: the attempts' hand margins become the model's physical collision hand (unless overridden);
+    ``filtered``: an approach filter cuts the list, so the policy returns all of it (unless ``max_grasps`` is
+    given).
+    """
     from graspfom.model import ModelConfig
     from graspfom.policy import MODEL_ALIASES, GraspFoMPolicy, GraspFoMPolicyConfig
 
     policy_fields = {f.name for f in dataclasses.fields(GraspFoMPolicyConfig)} - {"model"}
-    config = apply_overrides(GraspFoMPolicyConfig(), {k: v for k, v in overrides.items() if k in policy_fields})
+    own = {k: v for k, v in overrides.items() if k in policy_fields}
+    config = apply_overrides(GraspFoMPolicyConfig(), own)
+    if filtered and "max_grasps" not in own:
+        config = dataclasses.replace(config, max_grasps=None)
     model_overrides = {k: v for k, v in overrides.items() if k not in policy_fields}
-    if model_overrides:
-        typed = apply_overrides(ModelConfig(), model_overrides, aliases=MODEL_ALIASES)
-        names = [MODEL_ALIASES.get(k, k) for k in model_overrides]
-        config = dataclasses.replace(config, model={n: getattr(typed, n) for n in names})
-    return GraspFoMPolicy(config)
+    typed = apply_overrides(ModelConfig(), model_overrides, aliases=MODEL_ALIASES)
+    names = [MODEL_ALIASES.get(k, k) for k in model_overrides]
+    model = {n: getattr(typed, n) for n in names}
+    if sim_config is not None:
+        model.setdefault("hand_open_margin", sim_config.width_margin)
+        model.setdefault("hand_pregrasp", sim_config.pregrasp_distance)
+    return GraspFoMPolicy(dataclasses.replace(config, model=model)) if model else GraspFoMPolicy(config)
 
 
 def _graspfom(overrides: Mapping[str, Any], env: gym.Env | None) -> Policy:
     """The GraspFoM model's overrides and the approach filter's."""
-    return _approach_filtered(_graspfom_policy, overrides, env)
+    return _approach_filtered(lambda own, filtered: _graspfom_policy(own, env_sim_config(env), filtered),
+                              overrides, env)
 
 
 def _oracle(overrides: Mapping[str, Any], env: gym.Env | None) -> Policy:

@@ -79,9 +79,17 @@ def main() -> None:
         times.append(time.perf_counter() - t0)
     print(f"inference, 5 objects/observation: median {np.median(times):.3f} s, min {min(times):.3f} s "
           f"(goal <= 0.5 s); grasps per object {[len(p.grasps) for p in preds]}")
-    t0 = time.perf_counter()
-    predictor.predict(observations[:1], np.random.default_rng(0), with_mesh=True)
-    print(f"one object with mesh (marching cubes {config.mesh_resolution}^3): {time.perf_counter() - t0:.3f} s")
+    meshed, stages = [], {}
+    for r in range(args.repeats):  # as in a sweep: every object's mesh (for the metrics and the approach filter)
+        t0 = time.perf_counter()
+        preds = predictor.predict(observations, np.random.default_rng(r), with_mesh=True)
+        meshed.append(time.perf_counter() - t0)
+        for key in ("encode_and_denoise_batch", "mesh_batch"):
+            stages.setdefault(key, []).append(preds[0].timings[key])
+        stages.setdefault("grasps", []).append(sum(p.timings["decode"] for p in preds))
+    print(f"inference with meshes (coarse-to-fine {config.mesh_resolution}^3, every {config.mesh_coarse}th point "
+          f"first): median {np.median(meshed):.3f} s per 5-object observation; stages "
+          + ", ".join(f"{k} {np.median(v):.3f} s" for k, v in stages.items()))
 
     diffusion = AnchoredDiffusion(config)
     opt = torch.optim.AdamW(model.parameters(), lr=1e-4)

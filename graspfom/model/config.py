@@ -13,6 +13,9 @@ from graspfom.errors import ConfigError
 from graspfom.grasp.gripper import DEFAULT_GRIPPER
 
 PRIOR_KINDS = ("builtin", "external")
+WIDTH_MODES = ("completed", "centred", "seed")
+VIEW_TERMS = ("gravity", "camera")
+COLLISION_HANDS = ("physical", "graspnet")
 
 
 @dataclass(frozen=True)
@@ -60,6 +63,22 @@ class ModelConfig:
         collision_points: fewest observed points inside the hand that count as a collision.
         nms_translation, nms_rotation: pose NMS thresholds [m], [rad].
         mesh_resolution: marching-cubes grid per axis over the latent cube.
+        mesh_coarse: coarse-to-fine extraction: the surface is evaluated every ``mesh_coarse`` grid points first,
+            then densely only in the coarse cells near the level set (1: every grid point).
+        mesh_refine_margin: a coarse cell is refined unless all its corner logits lie farther than this from the
+            level on the same side.
+        width_mode: "completed" — the fingers centred on the extent between them of the observed points and of
+            the object's decoded surface (its hidden back included), the width that extent plus margins,
+            hypotheses wider than the hand dropped; "centred" — the same on the observed points only; "seed" —
+            the origin at the seed point and the width twice the farthest observed point from it, clipped to the
+            opening (the first release).
+        view_term: ρ in the score: "gravity" — approach · world −z (needs the camera pose at inference);
+            "camera" — approach · the camera ray to the seed (the first release).
+        collision_hand: "physical" — the hand the attempt moves (fingers, palm, wrist) swept along its approach
+            (:mod:`graspfom.grasp.approach_check`); "graspnet" — finger and palm boxes between −depth_base − thickness
+            and depth (the first release).
+        hand_open_margin, hand_pregrasp: the physical hand's opening margin and approach distance [m]
+            (``SimConfig.width_margin`` / ``pregrasp_distance``).
     """
 
     latent_channels: int = 8
@@ -110,19 +129,28 @@ class ModelConfig:
     nms_translation: float = 0.03
     nms_rotation: float = 0.5235987755982988
     mesh_resolution: int = 48
+    mesh_coarse: int = 3
+    mesh_refine_margin: float = 2.0
+    width_mode: str = "completed"
+    view_term: str = "gravity"
+    collision_hand: str = "physical"
+    hand_open_margin: float = 0.02
+    hand_pregrasp: float = 0.10
 
     def __post_init__(self) -> None:
-        if self.prior not in PRIOR_KINDS:
-            raise ConfigError(f"ModelConfig.prior must be one of {PRIOR_KINDS}, got {self.prior!r}")
+        for name, allowed in (("prior", PRIOR_KINDS), ("width_mode", WIDTH_MODES), ("view_term", VIEW_TERMS),
+                              ("collision_hand", COLLISION_HANDS)):
+            if getattr(self, name) not in allowed:
+                raise ConfigError(f"ModelConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
         for name in ("latent_channels", "latent_res", "prior_hidden", "decoder_hidden", "shape_channels",
                      "d_model", "num_heads", "token_pool", "num_points", "min_points", "num_anchors",
                      "num_train_timesteps", "t_max", "num_refine", "diffuser_layers", "num_seeds",
-                     "max_diffusion_points", "collision_points", "mesh_resolution"):
+                     "max_diffusion_points", "collision_points", "mesh_resolution", "mesh_coarse"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"ModelConfig.{name} must be a positive integer, got {value!r}")
         for name in ("box_scale", "max_object_extent", "free_spacing", "voxel_size", "beta_start", "beta_end",
-                     "surf_delta", "max_opening", "grasp_height"):
+                     "surf_delta", "max_opening", "grasp_height", "mesh_refine_margin", "hand_pregrasp"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not float(value) > 0.0:
                 raise ConfigError(f"ModelConfig.{name} must be a positive number, got {value!r}")
@@ -139,6 +167,8 @@ class ModelConfig:
             raise ConfigError(f"ModelConfig.num_refine={self.num_refine} must be <= t_init + 1 = {self.t_init + 1}")
         if not 0.0 <= self.depth_min < self.depth_max:
             raise ConfigError(f"ModelConfig needs 0 <= depth_min < depth_max, got {self.depth_min}, {self.depth_max}")
+        if not isinstance(self.hand_open_margin, (int, float)) or not float(self.hand_open_margin) >= 0.0:
+            raise ConfigError(f"ModelConfig.hand_open_margin must be a length >= 0, got {self.hand_open_margin!r}")
         if self.free_samples < 0:
             raise ConfigError(f"ModelConfig.free_samples must be >= 0, got {self.free_samples}")
         if self.box_scale < 1.0:

@@ -1,18 +1,20 @@
 """Per-object inference: camera-frame points + normals + colours of masked objects → ranked grasps.
 
-For each object: prepare (:mod:`graspfom.model.batching`), encode, pick the ``num_seeds`` points with
-the highest point score φ_i = σ(ŝ_i) · max(q̂_i, 0) · (1 + λ_aff σ(â_i)), run truncated DDIM from every
-anchor (noise from the caller's generator), decode [R, depth], place the gripper origin at the seed
-point, set the width from the local extent of the observed points between the fingers along the
-predicted closing axis (+ margins, clipped to [0, max_opening]), score
+For each object: prepare (:mod:`graspfom.model.batching`), encode (all objects in one batch), pick the
+``num_seeds`` points with the highest point score φ_i = σ(ŝ_i) · max(q̂_i, 0) · (1 + λ_aff σ(â_i)), run
+truncated DDIM from every anchor (noise from the caller's generator; one batch for all objects), decode
+[R, depth], place the gripper origin at the seed point and set the width from the observed points between
+the fingers along the predicted closing axis (``width_mode``: by default the fingers are centred on the
+extent of the observed points and of the decoded surface, which must fit the opening), score
 
-    Score_{i,k} = φ_i · (1 + λ_view ρ_{i,k}) · softmax(π_i)_k,   ρ = approach · (unit camera ray to p_i),
+    Score_{i,k} = φ_i · (1 + λ_view ρ_{i,k}) · softmax(π_i)_k,   ρ = approach · world −z  (``view_term``),
 
-drop hypotheses whose finger or palm boxes contain ``collision_points`` or more observed points of
-the object (and of ``scene_points`` when given; ``collision_filter`` switches this off), apply pose
-NMS and return a
-:class:`~graspfom.grasp.GraspGroup` in the camera frame, best first. Bad input never raises: the
-object gets an empty group and a ``reason``.
+drop hypotheses whose hand contains ``collision_points`` or more observed points of the object or of
+``scene_points`` (``collision_hand``: by default the physical hand swept along its approach, tested lazily
+inside pose NMS; ``collision_filter`` switches this off), apply pose NMS and return a
+:class:`~graspfom.grasp.GraspGroup` in the camera frame, best first. Meshes of all objects are decoded in
+one batch, coarse-to-fine (:func:`graspfom.model.mesh.extract_meshes`). Bad input never raises: the object
+gets an empty group and a ``reason``.
 """
 
 from __future__ import annotations
@@ -26,13 +28,15 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from graspfom.grasp.approach_check import Obstacles, approach_below_plane, approach_collides, off_table
 from graspfom.grasp.group import GraspGroup
 from graspfom.grasp.gripper import DEFAULT_GRIPPER, GripperGeometry
 from graspfom.model.anchors import decode_pose_targets
 from graspfom.model.batching import PreparedObject, collate_objects, prepare_object
 from graspfom.model.checkpoint import load_checkpoint
 from graspfom.model.diffusion import AnchoredDiffusion
-from graspfom.model.mesh import PredictedMesh, extract_mesh
+from graspfom.meshes import surface_points
+from graspfom.model.mesh import PredictedMesh, extract_meshes
 from graspfom.model.net import Encoded, GraspFoM
 from graspfom.model.prior import PriorOutput
 from graspfom.observation import voxel_first
@@ -79,7 +83,7 @@ def point_scores(enc: Encoded, lambda_aff: float) -> torch.Tensor:
 
 def hand_frame_points(points: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """(P, 3) camera points in each of H grasp frames: (H, P, 3)."""
-    return np.einsum("hij,hpi->hpj", R, points[None] - t[:, None, :])
+    return np.matmul(points[None] - t[:, None, :], R)
 
 
 def local_widths(local: np.ndarray, depth: np.ndarray, gripper: GripperGeometry, margin: float) -> np.ndarray:
@@ -91,6 +95,24 @@ def local_widths(local: np.ndarray, depth: np.ndarray, gripper: GripperGeometry,
                & (np.abs(y) <= gripper.max_opening))
     extent = np.where(between, np.abs(y), 0.0).max(axis=1)
     return np.clip(2.0 * extent + 2.0 * margin, 0.0, gripper.max_opening)
+
+
+def centred_widths(local: np.ndarray, depth: np.ndarray, gripper: GripperGeometry, margin: float
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(width, offset, fits) per hypothesis from (H, P, 3) hand-frame points in the closing region
+    (x ∈ [−depth_base, depth], |z| ≤ height / 2, |y| ≤ max_opening): ``offset`` [m] along the closing axis
+    moves the origin to the middle of their extent [y_lo, y_hi], ``width`` = y_hi − y_lo + 2 · margin
+    (clipped to max_opening), ``fits`` = some point lies in the region and the width fits the hand
+    unclipped (an object wider than the hand is no grasp)."""
+    x, y, z = local[..., 0], local[..., 1], local[..., 2]
+    between = ((x >= -gripper.depth_base) & (x <= depth[:, None]) & (np.abs(z) <= gripper.finger_height / 2)
+               & (np.abs(y) <= gripper.max_opening))
+    found = between.any(axis=1)
+    hi = np.where(found, np.where(between, y, -np.inf).max(axis=1), 0.0)
+    lo = np.where(found, np.where(between, y, np.inf).min(axis=1), 0.0)
+    offset = (hi + lo) / 2
+    width = np.where(found, hi - lo + 2.0 * margin, 0.0)
+    return np.minimum(width, gripper.max_opening), offset, found & (width <= gripper.max_opening)
 
 
 def hand_collisions(local: np.ndarray, width: np.ndarray, depth: np.ndarray, gripper: GripperGeometry) -> np.ndarray:
@@ -127,10 +149,16 @@ def _check_observation(obs: ObjectObservation) -> str:
     return ""
 
 
+#: Voxel [m] of the observed cloud the physical hand is tested against inside the model (a coarse pre-test for
+#: pose NMS; the approach filter of ``benchmarks.policies`` tests the kept grasps again on a finer cloud).
+PHYSICAL_TEST_VOXEL = 0.008
+
 #: ModelConfig fields that may differ from training at inference time (everything else is baked into the
 #: weights or the anchor bank).
 INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "updater", "lambda_aff_rank", "lambda_view",
-                    "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution")
+                    "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution",
+                    "mesh_coarse", "mesh_refine_margin", "width_mode", "view_term", "collision_hand",
+                    "hand_open_margin", "hand_pregrasp")
 
 
 class GraspFoMPredictor:
@@ -167,7 +195,8 @@ class GraspFoMPredictor:
         return cls(load_checkpoint(path)[0], overrides=overrides)
 
     def predict(self, observations: Sequence[ObjectObservation], rng: np.random.Generator,
-                with_mesh: bool = False, scene_points: np.ndarray | None = None) -> list[ObjectPrediction]:
+                with_mesh: bool = False, scene_points: np.ndarray | None = None,
+                T_world_cam: np.ndarray | None = None) -> list[ObjectPrediction]:
         """One :class:`ObjectPrediction` per observation, in order; never raises on bad data.
 
         Args:
@@ -176,7 +205,15 @@ class GraspFoMPredictor:
             with_mesh: also decode each object's updated latent into a camera-frame mesh.
             scene_points: optional (P, 3) camera-frame cloud of the whole view (table, other objects);
                 when given, the collision filter also rejects hands that hit it (non-finite rows ignored).
+            T_world_cam: the camera pose (world z up, table top at z = 0): gives world −z for
+                ``view_term="gravity"`` and the table plane, tested exactly for the physical collision hand
+                (scene points within :data:`~graspfom.grasp.approach_check.TABLE_BAND` of it are left to that
+                test). None: the camera-ray view term, and the table only as scene points.
         """
+        T_wc = None if T_world_cam is None else np.asarray(T_world_cam, dtype=np.float64)
+        if T_wc is not None and scene_points is not None:
+            scene_points = np.asarray(scene_points, dtype=np.float64).reshape(-1, 3)
+            scene_points = scene_points[off_table(scene_points, T_wc)]
         scene = _scene_cloud(scene_points, self.config.voxel_size)
         results: list[ObjectPrediction | None] = [None] * len(observations)
         prepared: list[tuple[int, PreparedObject]] = []
@@ -190,14 +227,15 @@ class GraspFoMPredictor:
             else:
                 prepared.append((i, prep))
         if prepared:
-            preds = self._predict_prepared(observations, prepared, rng, with_mesh, scene)
+            preds = self._predict_prepared(observations, prepared, rng, with_mesh, scene, T_wc)
             for (i, prep), pred in zip(prepared, preds):
                 results[i] = pred
         return [r for r in results if r is not None]
 
     @torch.no_grad()
     def _predict_prepared(self, observations: Sequence[ObjectObservation], prepared: list[tuple[int, PreparedObject]],
-                          rng: np.random.Generator, with_mesh: bool, scene: cKDTree) -> list[ObjectPrediction]:
+                          rng: np.random.Generator, with_mesh: bool, scene: cKDTree, T_world_cam: np.ndarray | None
+                          ) -> list[ObjectPrediction]:
         cfg, t0 = self.config, time.perf_counter()
         latents = None
         if cfg.prior == "external":
@@ -208,19 +246,31 @@ class GraspFoMPredictor:
         seeds = [torch.topk(phi[b], min(cfg.num_seeds, p.num_valid)).indices for b, (_, p) in enumerate(prepared)]
         x0 = self._denoise_all(enc, seeds, rng)  # list of (S_b·K, 7), one DDIM run for all objects
         t_encode = time.perf_counter() - t0
+        t1 = time.perf_counter()
+        meshes: list[PredictedMesh | None] = [None] * len(prepared)
+        if with_mesh or cfg.width_mode == "completed":  # one feature grid and two batched queries for all objects
+            features = self.model.h_surf.feature_grid(enc.latent_updated)
+            preps = [p for _, p in prepared]
+            meshes = list(extract_meshes(lambda q: self.model.h_surf.query(features, q), [p.scale for p in preps],
+                                         [p.shift for p in preps], [p.R_cam_lat for p in preps],
+                                         cfg.mesh_resolution, cfg.mesh_coarse, cfg.mesh_refine_margin))
+        t_mesh = time.perf_counter() - t1
+        shared = None
+        if scene.n > 0 and cfg.collision_hand == "physical":
+            shared = Obstacles(scene.data[voxel_first(scene.data, PHYSICAL_TEST_VOXEL)])
         out = []
         for b, (i, prep) in enumerate(prepared):
-            t1 = time.perf_counter()
-            grasps = self._object_grasps(enc, b, phi[b], seeds[b], x0[b], prep, observations[i].object_id, scene)
-            mesh = None
-            if with_mesh:
-                features = self.model.h_surf.feature_grid(enc.latent_updated[b : b + 1])  # once per object
-                mesh = extract_mesh(lambda q: self.model.h_surf.query(features, q), prep.scale, prep.shift,
-                                    prep.R_cam_lat, cfg.mesh_resolution)
-            reason = "" if len(grasps) else "no grasp hypothesis survived the collision filter"
-            out.append(ObjectPrediction(grasps=grasps, mesh=mesh, reason=reason,
-                                        timings={"encode_and_denoise_batch": t_encode,
-                                                 "decode": time.perf_counter() - t1}))
+            t2 = time.perf_counter()
+            surface = None
+            if cfg.width_mode == "completed" and meshes[b] is not None:
+                surface = surface_points(meshes[b])
+                surface = surface[voxel_first(surface, cfg.voxel_size)]
+            grasps = self._object_grasps(enc, b, phi[b], seeds[b], x0[b], prep, observations[i].object_id, scene,
+                                         T_world_cam, shared, surface)
+            reason = "" if len(grasps) else "no grasp hypothesis survived the width and collision tests"
+            out.append(ObjectPrediction(grasps=grasps, mesh=meshes[b] if with_mesh else None, reason=reason,
+                                        timings={"encode_and_denoise_batch": t_encode, "mesh_batch": t_mesh,
+                                                 "decode": time.perf_counter() - t2}))
         return out
 
     def _denoise_all(self, enc: Encoded, seeds: list[torch.Tensor], rng: np.random.Generator) -> list[torch.Tensor]:
@@ -245,7 +295,8 @@ class GraspFoMPredictor:
         return hits
 
     def _object_grasps(self, enc: Encoded, b: int, phi: torch.Tensor, seeds: torch.Tensor, x0: torch.Tensor,
-                       prep: PreparedObject, object_id: int, scene: cKDTree) -> GraspGroup:
+                       prep: PreparedObject, object_id: int, scene: cKDTree, T_world_cam: np.ndarray | None,
+                       scene_obstacles: Obstacles | None = None, surface: np.ndarray | None = None) -> GraspGroup:
         cfg = self.config
         k = cfg.num_anchors
         R, depth = decode_pose_targets(x0.double().numpy(), cfg)
@@ -253,16 +304,42 @@ class GraspFoMPredictor:
         t = prep.points[seed_idx]  # (S·K, 3) gripper origin at the seed point
         cloud = prep.points[prep.valid]
         local = hand_frame_points(cloud, R, t)  # (S·K, P, 3)
-        width = local_widths(local, depth, self.gripper, cfg.width_margin)
-        rho = np.sum(R[:, :, 0] * t / np.linalg.norm(t, axis=1, keepdims=True), axis=1)
+        if cfg.width_mode in ("centred", "completed"):
+            extent = local if surface is None or len(surface) == 0 else np.concatenate(
+                [local, hand_frame_points(surface, R, t)], axis=1)
+            width, offset, fits = centred_widths(extent, depth, self.gripper, cfg.width_margin)
+            t = t + offset[:, None] * R[:, :, 1]
+        else:
+            width, fits = local_widths(local, depth, self.gripper, cfg.width_margin), np.ones(len(t), dtype=bool)
+        if cfg.view_term == "gravity" and T_world_cam is not None:
+            rho = R[:, :, 0] @ -T_world_cam[2, :3]  # approach · world −z
+        else:
+            rho = np.sum(R[:, :, 0] * t / np.linalg.norm(t, axis=1, keepdims=True), axis=1)
         mode_prob = torch.softmax(enc.mode_logits[b, seeds], dim=-1).reshape(-1).double().numpy()  # (S·K,)
         score = phi[seeds].double().numpy().repeat(k) * (1.0 + cfg.lambda_view * rho) * mode_prob
-        keep = np.isfinite(score)
-        if cfg.collision_filter:
+        keep = np.isfinite(score) & fits
+        if cfg.collision_filter and cfg.collision_hand == "graspnet":
+            if cfg.width_mode != "seed":
+                local = hand_frame_points(cloud, R, t)
             hits = hand_collisions(local, width, depth, self.gripper)
             if scene.n > 0:
                 hits = hits + self._scene_hits(scene, R, t, width, depth, k)
             keep &= hits < cfg.collision_points
         group = GraspGroup.from_poses(R[keep], t[keep], width[keep], depths=depth[keep], scores=score[keep],
                                       heights=cfg.grasp_height, object_ids=object_id)
+        if cfg.collision_filter and cfg.collision_hand == "physical":
+            # the scene cloud holds the object's own pixels too
+            obstacles = (scene_obstacles if scene_obstacles is not None
+                         else Obstacles(cloud[voxel_first(cloud, PHYSICAL_TEST_VOXEL)]))
+
+            def free(idx: np.ndarray) -> np.ndarray:
+                g = group[idx]
+                ok = ~approach_collides(obstacles, g, cfg.hand_open_margin, cfg.hand_pregrasp, self.gripper,
+                                        min_points=cfg.collision_points)
+                if T_world_cam is not None:
+                    ok &= ~approach_below_plane(g.transformed(T_world_cam), cfg.hand_open_margin, cfg.hand_pregrasp,
+                                                gripper=self.gripper)
+                return ok
+
+            return group[group.nms_indices(cfg.nms_translation, cfg.nms_rotation, accept=free, batch=8)]
         return group.nms(cfg.nms_translation, cfg.nms_rotation)
