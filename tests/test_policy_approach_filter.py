@@ -1,5 +1,7 @@
 """The approach filter on a real rendered scene: a grasp whose hand would sweep through the table or a
-neighbour is dropped, a free one kept, the order kept, and nothing is lost when every grasp collides."""
+neighbour is dropped, a free one kept, the order kept; the predicted meshes catch a hand through an object's
+hidden back; the reach model ranks what the arm (real IK) cannot reach below what it can; when nothing
+survives, no grasp is returned and the reason says why."""
 
 import gymnasium
 import numpy as np
@@ -9,10 +11,13 @@ import graspfom  # noqa: F401
 from benchmarks.policies import make_policy
 from benchmarks.policies.approach_filter import ApproachFilter, ApproachFilterConfig, split_filter_overrides
 from graspfom.errors import ConfigError
-from graspfom.grasp import GraspGroup, invert_transform
+from graspfom.grasp import GraspGroup, invert_transform, look_rotation
 from graspfom.grasp.approach_check import approach_collides
+from graspfom.grasp.reach import PANDA_REACH
+from graspfom.meshes import PredictedMesh
+from graspfom.observation import camera_pose
 from graspfom.policy import PolicyOutput
-from sim import SimConfig
+from sim import SimConfig, Simulator
 
 #: Gripper axes in world: approach straight down, closing along world x.
 R_DOWN = np.stack([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]], axis=1)
@@ -20,17 +25,20 @@ R_DOWN = np.stack([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]], axis=1)
 R_SIDE = np.stack([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], axis=1)
 
 
+FLOATING = SimConfig(robot="floating")
+
+
 class Fixed:
     name = "fixed"
 
-    def __init__(self, grasps: GraspGroup) -> None:
-        self.grasps = grasps
+    def __init__(self, grasps: GraspGroup, meshes=None) -> None:
+        self.grasps, self.meshes = grasps, meshes or {}
 
     def reset(self, rng) -> None:
         pass
 
     def __call__(self, obs) -> PolicyOutput:
-        return PolicyOutput(self.grasps, reasons={1: "note"}, timings={"inner": 0.1})
+        return PolicyOutput(self.grasps, meshes=self.meshes, reasons={1: "note"}, timings={"inner": 0.1})
 
 
 @pytest.fixture(scope="module")
@@ -72,28 +80,85 @@ def test_filter_drops_a_grasp_through_the_table_and_keeps_order(scene):
     free = (R_DOWN, np.array([c[0], c[1], top + 0.01]), 0.10)  # fingertips 1 cm below the top, fully open
     table = (R_SIDE, np.array([c[0] + 0.2, c[1] + 0.2, 0.005]), 0.06)  # fingers along the table top
     grasps = _rows(obs, [table, free])
-    out = ApproachFilter(Fixed(grasps))(obs)
+    out = ApproachFilter(Fixed(grasps), sim_config=FLOATING)(obs)
     assert len(out.grasps) == 1
     np.testing.assert_allclose(out.grasps.array[0], grasps.array[1])
     assert out.reasons == {1: "note"} and out.timings["inner"] == 0.1 and out.timings["approach_filter"] > 0
 
 
-def test_filter_drops_approaches_far_from_vertical(scene):
+def test_filter_can_drop_approaches_far_from_vertical(scene):
     obs, c, top = scene
     side = (R_SIDE, np.array([c[0] - 0.3, c[1], 0.35]), 0.06)  # horizontal approach high above everything
     free = (R_DOWN, np.array([c[0], c[1], top + 0.01]), 0.10)
     grasps = _rows(obs, [side, free])
-    np.testing.assert_allclose(ApproachFilter(Fixed(grasps))(obs).grasps.array, grasps.array[1:])
-    any_tilt = ApproachFilter(Fixed(grasps), ApproachFilterConfig(max_tilt_deg=None))(obs)
+    tilt = ApproachFilter(Fixed(grasps), ApproachFilterConfig(max_tilt_deg=50.0), FLOATING)(obs)
+    np.testing.assert_allclose(tilt.grasps.array, grasps.array[1:])
+    any_tilt = ApproachFilter(Fixed(grasps), sim_config=FLOATING)(obs)  # no tilt cut by default
     np.testing.assert_allclose(any_tilt.grasps.array, grasps.array)  # both approaches are free
 
 
-def test_filter_returns_the_policy_list_when_every_grasp_collides(scene):
+def test_filter_returns_no_grasp_and_the_reason_when_every_grasp_collides(scene):
     obs, c, top = scene
     grasps = _rows(obs, [(R_SIDE, np.array([c[0] + 0.2, c[1] + y, 0.005]), 0.06) for y in (0.1, 0.2)])
     out = ApproachFilter(Fixed(grasps))(obs)
-    np.testing.assert_array_equal(out.grasps.array, grasps.array)
-    assert out.reasons[1] == "note" and "unfiltered list is kept" in out.reasons[0]
+    assert len(out.grasps) == 0 and out.grasps.array.shape == (0, 17)
+    assert out.reasons[1] == "note" and "none of the 2 proposed grasps" in out.reasons[0]
+    assert "below the table top" in out.reasons[0]
+
+
+def test_predicted_meshes_catch_a_hand_through_the_hidden_back_of_a_box():
+    env = gymnasium.make("GraspFoM-Single-v0", objects=["003_cracker_box"], width=320, height=180,
+                         render_width=160, render_height=120)
+    try:
+        obs, _ = env.reset(seed=0)
+        sim = env.unwrapped.sim
+        T = sim.object_pose(0)
+        v = sim.objects[0].visual.vertices @ T[:3, :3].T + T[:3, 3]
+        T_wc = camera_pose(obs)
+        c = (v.max(0) + v.min(0)) / 2
+        away = np.r_[(c - T_wc[:3, 3])[:2], 0.0]
+        away /= np.linalg.norm(away)  # horizontal, away from the camera: the box's back faces this way
+        beta = np.deg2rad(30.0)  # approach from behind and above, towards the camera, into the back face
+        approach = -away * np.cos(beta) - np.array([0.0, 0.0, np.sin(beta)])
+        closing = np.cross([0.0, 0.0, 1.0], away)
+        R = np.stack([approach, closing, np.cross(approach, closing)], axis=1)
+        origin = c + away * ((v @ away).max() - c @ away - 0.015)  # 1.5 cm inside the back face
+        origin[2] = c[2] + 0.005
+        grasps = GraspGroup.from_poses(R[None], origin[None], [0.02], depths=[0.02]).transformed(invert_transform(T_wc))
+        T_cw = invert_transform(T_wc)
+        box = PredictedMesh(v @ T_cw[:3, :3].T + T_cw[:3, 3], np.asarray(sim.objects[0].visual.faces))
+        alone = ApproachFilter(Fixed(grasps), sim_config=FLOATING)(obs)
+        assert len(alone.grasps) == 1  # the observed cloud (front, top) lets the hand through
+        completed = ApproachFilter(Fixed(grasps, meshes={1: box}), sim_config=FLOATING)(obs)
+        assert len(completed.grasps) == 0 and "1 collide with the predicted meshes" in completed.reasons[0]
+        off = ApproachFilter(Fixed(grasps, meshes={1: box}), ApproachFilterConfig(meshes=False), FLOATING)(obs)
+        assert len(off.grasps) == 1
+    finally:
+        env.close()
+
+
+def test_reach_ranks_an_unreachable_high_score_grasp_below_a_reachable_one(scene):
+    obs, c, top = scene
+    sim = Simulator([], [], SimConfig())
+    try:
+        t, az = np.deg2rad(79.8), np.deg2rad(236.8)
+        a = np.array([np.sin(t) * np.cos(az), np.sin(t) * np.sin(az), -np.cos(t)])
+        far = GraspGroup.from_poses(look_rotation(a, [0.0, 0.0, 1.0])[None], [[0.055, 0.096, 0.143]], [0.05],
+                                    depths=[0.02], scores=[0.9])  # steep, from beside: IK fails
+        near = GraspGroup.from_poses(R_DOWN[None], [[0.0, 0.0, 0.15]], [0.05], depths=[0.02], scores=[0.5])
+        assert sim.precheck(far.array[0], np.eye(4)) is not None and sim.precheck(near.array[0], np.eye(4)) is None
+        assert not PANDA_REACH.certainly_unreachable(far)[0]  # the soft term, not the hard limit, decides
+        grasps = GraspGroup.concatenate([far, near]).transformed(invert_transform(camera_pose(obs)))
+        out = ApproachFilter(Fixed(grasps))(obs)
+        assert len(out.grasps) == 2 and np.all(np.diff(out.grasps.scores) <= 0)
+        np.testing.assert_allclose(out.grasps.translations[0], grasps.translations[1])  # the reachable one first
+        assert out.grasps.scores[0] > 0.45 and out.grasps.scores[1] < 0.3  # score × P(reach)
+        raw = ApproachFilter(Fixed(grasps), ApproachFilterConfig(reach_weight=0.0))(obs)
+        np.testing.assert_allclose(raw.grasps.array, grasps.array)  # unweighted: the policy's order
+        floating = ApproachFilter(Fixed(grasps), sim_config=FLOATING)(obs)
+        np.testing.assert_allclose(floating.grasps.array, grasps.array)  # the floating hand reaches everything
+    finally:
+        sim.close()
 
 
 def test_filter_uses_the_attempt_margins_of_the_sim():
@@ -126,9 +191,35 @@ def test_approach_filter_overrides_switch_and_set_fields():
     own, cfg = split_filter_overrides({"approach_filter.max_tilt_deg": "40", "approach_filter.candidates": "8",
                                        "a": "1"})
     assert own == {"a": "1"} and (cfg.max_tilt_deg, cfg.candidates) == (40.0, 8)
+    assert split_filter_overrides({"approach_filter.meshes": "off"})[1].meshes is False
     assert split_filter_overrides({"approach_filter.max_tilt_deg": "none"})[1].max_tilt_deg is None
     assert make_policy("antipodal", {"approach_filter.voxel": "0.008"}).config.voxel == 0.008
     with pytest.raises(ConfigError, match="ApproachFilterConfig.voxel must be"):
         split_filter_overrides({"approach_filter.voxel": "1.0"})
     with pytest.raises(ConfigError, match="unknown override 'tilt'"):
         split_filter_overrides({"approach_filter.tilt": "40"})
+
+
+def test_obstacles_give_the_same_counts_whether_grasps_share_origins_or_not():
+    from graspfom.grasp.approach_check import Obstacles, swept_boxes
+
+    rng = np.random.default_rng(1)
+    points = rng.uniform(-0.15, 0.15, (150, 3)) * [1.0, 1.0, 0.4]
+    origins = rng.uniform(-0.05, 0.05, (20, 3))
+    R = np.stack([look_rotation([*rng.normal(size=2) * 0.4, -1.0], rng.normal(size=3)) for _ in range(120)])
+    shared = GraspGroup.from_poses(R, np.repeat(origins, 6, axis=0), rng.uniform(0.0, 0.1, 120),
+                                   depths=rng.uniform(0.01, 0.04, 120))  # 6 grasps per origin
+    ob = Obstacles(points)
+    counts = ob.counts(shared, 0.02, 0.10, clearance=0.003)
+    one_by_one = np.array([ob.counts(shared[i : i + 1], 0.02, 0.10, clearance=0.003)[0] for i in range(120)])
+    np.testing.assert_array_equal(counts, one_by_one)
+    brute = np.zeros(120, dtype=np.int64)  # every point, every box, no KD-tree
+    boxes = list(swept_boxes(shared, 0.02, 0.10, clearance=0.003))
+    for i in range(120):
+        local = (points - shared.translations[i]) @ shared.rotations[i]
+        inside = np.zeros(len(points), dtype=bool)
+        for lo, hi in boxes:
+            inside |= np.all((local > lo[i]) & (local < hi[i]), axis=1)
+        brute[i] = inside.sum()
+    np.testing.assert_array_equal(counts, brute)
+    assert 0 < (counts > 0).mean() < 1

@@ -1,28 +1,39 @@
-"""Approach filter: drop proposed grasps the arm cannot carry out — approached from too low an angle, or
-with a hand that would run into the observed scene on its way in.
+"""Approach filter: rank a policy's grasps by what the arm can carry out, and drop those it cannot — out of
+the arm's reach, or with a hand that would run into the table, the observed scene or the objects' hidden
+backs on its way in.
 
 A policy's ranked list says where to grasp; the attempt then moves the physical hand (fingers open to
 width + ``SimConfig.width_margin``, palm, wrist) in a straight line from ``SimConfig.pregrasp_distance``
 back — the margins of the env's own ``SimConfig`` (its ``sim_options``), which the filter is built with.
-A grasp whose fingers close around an object can still be unexecutable because that line runs through a
-neighbour or the table, which the env reports as ``collision``, or approach so far from
-vertical that the arm standing beside the table cannot reach the pose above it (``unreachable``). This
-wrapper first drops grasps whose approach is more than ``max_tilt_deg`` from world −z
-(:data:`MAX_APPROACH_TILT_DEG`, which the oracle uses too), then tests the ``candidates`` best of the
-rest against the observed point cloud of the whole scene (every valid depth pixel, table included,
-voxel-downsampled) with :func:`graspfom.grasp.approach_check.approach_collides` and keeps the order of the
-survivors. It sees only what the camera sees (surfaces hidden behind objects are not
-tested). When no candidate survives, the policy's own list is returned unchanged, so the attempt is
-still made with its best grasp, and ``reasons[0]`` says so.
+The wrapper, in order:
+
+1. **reach** (the arm only): each grasp's score is multiplied by P(reachable)^``reach_weight`` of the
+   analytic Panda reach model (:data:`graspfom.grasp.reach.PANDA_REACH`, fitted to the project's IK),
+   and grasps beyond its hard limit (a wrist farther from the shoulder than the arm extends) are
+   dropped; the list is re-ranked by the new scores, which the returned rows carry. ``max_tilt_deg``
+   optionally also drops approaches farther than that from world −z (off by default; it was the old
+   fixed 50° cut, :data:`MAX_APPROACH_TILT_DEG`, which the oracle keeps).
+2. **table**: the swept hand reaching below the table top (world z = 0) by more than ``table_clearance``
+   is dropped (exact plane test, :func:`graspfom.grasp.approach_check.approach_below_plane`).
+3. **scene**: best first, in batches, until ``max_grasps`` survive or ``candidates`` were tested: the
+   swept hand against the observed point cloud of the whole scene (every valid depth pixel,
+   voxel-downsampled, the table band left to step 2) and — completion-aware — against surface points of every mesh the policy
+   predicted (``PolicyOutput.meshes``, camera frame: the hidden backs and sides the camera cannot see),
+   with :func:`graspfom.grasp.approach_check.approach_collides`. Mesh points count only inside the hand
+   shrunk by ``mesh_tolerance`` (a reconstruction a few millimetres too fat must not veto a tight grasp).
+
+The survivors keep their order. When none survives, the output holds no grasp and ``reasons[0]`` says
+how many each test dropped (the env then makes no attempt, as for a policy that proposes nothing).
 
 On the command line (policy overrides): ``approach_filter=off`` evaluates a policy's raw ranking;
-``approach_filter.<field>=value`` sets a field of :class:`ApproachFilterConfig` (``approach_filter.max_tilt_deg=40``,
-``approach_filter.max_tilt_deg=none``, ``approach_filter.candidates=32``). ``sweep_filter=on|off`` is the old,
-deprecated spelling of ``approach_filter``.
+``approach_filter.<field>=value`` sets a field of :class:`ApproachFilterConfig` (``approach_filter.meshes=off``,
+``approach_filter.reach_weight=0``, ``approach_filter.max_tilt_deg=50``, ``approach_filter.candidates=64``).
+``sweep_filter=on|off`` is the old, deprecated spelling of ``approach_filter``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, replace
 from typing import Mapping
@@ -30,8 +41,12 @@ from typing import Mapping
 import numpy as np
 
 from benchmarks.overrides import apply_overrides, parse_switch
-from graspfom.grasp.approach_check import approach_collides
-from graspfom.observation import scene_points, voxel_first
+from graspfom.errors import ConfigError
+from graspfom.grasp import GraspGroup
+from graspfom.grasp.approach_check import Obstacles, approach_below_plane, approach_collides, off_table
+from graspfom.grasp.reach import PANDA_REACH, ReachModel
+from graspfom.meshes import surface_points
+from graspfom.observation import camera_pose, scene_points, voxel_first
 from graspfom.policy import Policy, PolicyOutput
 from graspfom.validation import check_int, check_number
 from sim import SimConfig
@@ -40,46 +55,66 @@ from sim import SimConfig
 SWITCH = "approach_filter"
 DEPRECATED_SWITCH = "sweep_filter"
 FIELD_PREFIX = SWITCH + "."
+#: Grasps collision-tested per batch.
+BATCH = 64
 
 
-#: Largest angle between an approach and world −z that the arm beside the table reaches reliably [deg]
-#: (beyond it most of GraspFoM's attempts fail as unreachable at the pose above the pre-grasp).
+#: The old fixed reach limit: the largest angle between an approach and world −z [deg] that the arm beside the
+#: table was taken to reach. The oracle still uses it; the filter ranks by the reach model instead.
 MAX_APPROACH_TILT_DEG = 50.0
 
 
 @dataclass(frozen=True)
 class ApproachFilterConfig:
     """Attributes:
+    reach_weight: exponent of P(reachable) in the re-ranked score (0: no re-ranking; the hard limit stays).
     max_tilt_deg: largest angle between a grasp's approach and world −z [deg]; None keeps every angle.
-    candidates: best grasps of the policy's list that are tested (the rest are dropped when any survives).
+    table_clearance: how far [m] the swept hand may dip below the table top before it counts as a collision.
+    meshes: also test the policy's predicted meshes (completion-aware).
+    mesh_tolerance: the hand is shrunk by this much [m] on each side for mesh points.
+    mesh_min_points: mesh surface points inside the swept hand that make a grasp collide.
+    candidates: most grasps collision-tested (best first, in batches of :data:`BATCH`).
+    max_grasps: length of the returned list (testing stops once this many survive).
     min_points: observed points inside the swept hand that make a grasp collide (depth noise tolerance).
-    voxel: voxel size of the downsampled scene cloud [m].
+    voxel: voxel size of the downsampled scene cloud and mesh points [m].
     stride: pixel stride of the back-projected depth image.
     """
 
-    max_tilt_deg: float | None = MAX_APPROACH_TILT_DEG
-    candidates: int = 64
+    reach_weight: float = 1.0
+    max_tilt_deg: float | None = None
+    table_clearance: float = 0.0
+    meshes: bool = True
+    mesh_tolerance: float = 0.002
+    mesh_min_points: int = 3
+    candidates: int = 256
+    max_grasps: int = 50
     min_points: int = 3
     voxel: float = 0.004
     stride: int = 2
 
     def __post_init__(self) -> None:
-        for name in ("candidates", "min_points", "stride"):
+        for name in ("candidates", "max_grasps", "min_points", "mesh_min_points", "stride"):
             check_int("ApproachFilterConfig", name, getattr(self, name), minimum=1)
         if self.max_tilt_deg is not None:
             check_number("ApproachFilterConfig", "max_tilt_deg", self.max_tilt_deg, 0.0, 180.0, high_inclusive=True)
         check_number("ApproachFilterConfig", "voxel", self.voxel, 0.0, 0.05, high_inclusive=True)
+        check_number("ApproachFilterConfig", "reach_weight", self.reach_weight, 0.0, 100.0, low_inclusive=True)
+        check_number("ApproachFilterConfig", "table_clearance", self.table_clearance, -0.05, 0.05)
+        check_number("ApproachFilterConfig", "mesh_tolerance", self.mesh_tolerance, 0.0, 0.004, low_inclusive=True,
+                     high_inclusive=True)
+        if not isinstance(self.meshes, bool):
+            raise ConfigError(f"ApproachFilterConfig.meshes must be a bool, got {self.meshes!r}")
 
 
 class ApproachFilter:
-    """Wraps a policy: same name, meshes and reasons; its grasps filtered as this module describes.
+    """Wraps a policy: same name, meshes and reasons; its grasps re-ranked and filtered as this module describes.
 
     Args:
         inner: the policy whose ranked list is filtered.
         config: the filter's settings (default :class:`ApproachFilterConfig`).
-        sim_config: the env's ``SimConfig`` (``env.unwrapped.sim_config``): the opening margin and the
-            approach distance of its attempts. None: ``SimConfig()`` defaults (an env with other
-            ``sim_options`` would then be tested against the wrong hand).
+        sim_config: the env's ``SimConfig`` (``env.unwrapped.sim_config``): the robot, the opening margin,
+            the approach distance and the lift of its attempts. None: ``SimConfig()`` defaults (an env with
+            other ``sim_options`` would then be tested against the wrong hand).
     """
 
     def __init__(self, inner: Policy, config: ApproachFilterConfig | None = None,
@@ -88,6 +123,9 @@ class ApproachFilter:
         self.name = inner.name
         self.config = config or ApproachFilterConfig()
         self.sim_config = sim_config or SimConfig()
+        sc = self.sim_config
+        self.reach: ReachModel | None = (dataclasses.replace(PANDA_REACH, pregrasp=sc.pregrasp_distance,
+                                                             lift=sc.lift_height) if sc.robot == "panda" else None)
 
     @property
     def open_margin(self) -> float:
@@ -102,31 +140,85 @@ class ApproachFilter:
     def reset(self, rng: np.random.Generator) -> None:
         self.inner.reset(rng)
 
+    def rank(self, grasps: GraspGroup, T_world_cam: np.ndarray) -> tuple[GraspGroup, dict[str, int]]:
+        """Steps 1–2 of the module docstring: the re-scored, re-ranked grasps that pass the reach, tilt and
+        table tests (camera frame), and how many each test dropped."""
+        cfg = self.config
+        world = grasps.transformed(T_world_cam)
+        keep = np.ones(len(grasps), dtype=bool)
+        dropped = {}
+        scores = grasps.scores.copy()
+        if self.reach is not None:
+            p = self.reach.probability(world)
+            out_of_reach = self.reach.certainly_unreachable(world)
+            dropped["beyond the arm's reach"] = int(out_of_reach.sum())
+            keep &= ~out_of_reach
+            if cfg.reach_weight > 0:
+                scores = scores * p**cfg.reach_weight
+        if cfg.max_tilt_deg is not None:
+            steep = keep & (-world.approaches[:, 2] < np.cos(np.deg2rad(cfg.max_tilt_deg)))
+            dropped[f"approach more than {cfg.max_tilt_deg}° from vertical"] = int(steep.sum())
+            keep &= ~steep
+        below = keep & approach_below_plane(world, self.open_margin, self.pregrasp_distance,
+                                            clearance=-cfg.table_clearance)
+        dropped["below the table top"] = int(below.sum())
+        keep &= ~below
+        idx = np.nonzero(keep)[0]
+        idx = idx[np.argsort(-scores[idx], kind="stable")]
+        return grasps[idx].with_scores(scores[idx]), dropped
+
+    def collisions(self, grasps: GraspGroup, cloud: Obstacles, mesh_points: Obstacles
+                   ) -> tuple[np.ndarray, dict[str, int]]:
+        """Step 3: indices of the free grasps (best first, at most ``max_grasps``) and the counts dropped."""
+        cfg = self.config
+        free: list[np.ndarray] = []
+        hit_scene = hit_mesh = untested = 0
+        n_free = 0
+        for lo in range(0, len(grasps), BATCH):
+            if lo >= cfg.candidates or n_free >= cfg.max_grasps:
+                untested = len(grasps) - lo
+                break
+            idx = np.arange(lo, min(lo + BATCH, len(grasps), cfg.candidates))
+            batch = grasps[idx]
+            hit = approach_collides(cloud, batch, self.open_margin, self.pregrasp_distance, min_points=cfg.min_points)
+            hit_scene += int(hit.sum())
+            if len(mesh_points) and (~hit).any():
+                rest = np.nonzero(~hit)[0]
+                mesh_hit = approach_collides(mesh_points, batch[rest], self.open_margin, self.pregrasp_distance,
+                                             min_points=cfg.mesh_min_points, clearance=-cfg.mesh_tolerance)
+                hit[rest[mesh_hit]] = True
+                hit_mesh += int(mesh_hit.sum())
+            free.append(idx[~hit])
+            n_free += int((~hit).sum())
+        kept = np.concatenate(free)[: cfg.max_grasps] if free else np.zeros(0, dtype=np.int64)
+        return kept, {"collide with the observed scene": hit_scene, "collide with the predicted meshes": hit_mesh,
+                      "untested": untested}
+
     def __call__(self, obs: Mapping[str, np.ndarray]) -> PolicyOutput:
         out = self.inner(obs)
         if len(out.grasps) == 0:
             return out
         t0 = time.perf_counter()
         cfg = self.config
-        grasps = out.grasps
-        if cfg.max_tilt_deg is not None:
-            down = -(grasps.approaches @ np.asarray(obs["T_world_cam"], dtype=np.float64)[:3, :3].T)[:, 2]
-            grasps = grasps[down >= np.cos(np.deg2rad(cfg.max_tilt_deg))]
-        head = grasps[: cfg.candidates]
-        kept = head
-        if len(head):  # the scene cloud is only needed when some grasp passed the tilt limit
+        T_world_cam = camera_pose(obs)
+        ranked, dropped = self.rank(out.grasps, T_world_cam)
+        kept = np.zeros(0, dtype=np.int64)
+        if len(ranked):  # the clouds are only needed when some grasp passed the first tests
             cloud = scene_points(obs, stride=cfg.stride)
             cloud = cloud[voxel_first(cloud, cfg.voxel)]
-            kept = head[~approach_collides(cloud, head, self.open_margin, self.pregrasp_distance,
-                                           min_points=cfg.min_points)]
+            cloud = cloud[off_table(cloud, T_world_cam)]  # the table is tested exactly (rank)
+            meshes = [surface_points(m) for m in out.meshes.values()] if cfg.meshes else []
+            mesh_points = np.concatenate(meshes) if meshes else np.zeros((0, 3))
+            mesh_points = mesh_points[voxel_first(mesh_points, cfg.voxel)]
+            kept, hits = self.collisions(ranked, Obstacles(cloud), Obstacles(mesh_points))
+            dropped.update(hits)
         timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
         if len(kept):
-            return replace(out, grasps=kept, timings=timings)
-        why = (f"all {len(head)} tested grasps collide with the observed scene on their approach" if len(head)
-               else f"none of the {len(out.grasps)} grasps approaches within {cfg.max_tilt_deg}° of vertical")
+            return replace(out, grasps=ranked[kept], timings=timings)
+        why = ", ".join(f"{n} {what}" for what, n in dropped.items() if n)
         reasons = dict(out.reasons)
-        reasons[0] = f"approach filter: {why}; the unfiltered list is kept"
-        return replace(out, reasons=reasons, timings=timings)
+        reasons[0] = f"approach filter: none of the {len(out.grasps)} proposed grasps is executable ({why})"
+        return replace(out, grasps=GraspGroup(), reasons=reasons, timings=timings)
 
 
 def split_filter_overrides(overrides: Mapping[str, str | bool]
