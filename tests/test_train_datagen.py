@@ -19,12 +19,23 @@ from graspfom.train import ObjectViewDataset
 
 CFG = DatagenConfig(objects=("005_tomato_soup_can", "013_apple", "011_banana"), views=2, views_per_shard=1,
                     cameras=2, width=192, height=144, min_points=40, max_points=512, num_occupancy=256,
-                    label_views=60, label_points=120)
+                    label_views=60, label_points=120).legacy()  # v1: pile, fixed cameras, GraspNet hand
+#: The current defaults (packed and pile scenes, depth noise, a jittered camera, physical hand and reach,
+#: global graspness), without procedural views (their labels take minutes per new shape).
+PHYSICAL = DatagenConfig(objects=("005_tomato_soup_can", "013_apple", "011_banana", "025_mug"), views=4,
+                         views_per_shard=2, width=192, height=144, min_points=40, max_points=512, num_occupancy=256,
+                         label_views=60, label_points=120, procedural_fraction=0.0)
 
 
 @pytest.fixture(scope="module")
 def generated(tmp_path_factory):
     root = generate(CFG, tmp_path_factory.mktemp("sim") / "ds", progress=False)
+    return root, ObjectViewDataset(root)
+
+
+@pytest.fixture(scope="module")
+def physical(tmp_path_factory):
+    root = generate(PHYSICAL, tmp_path_factory.mktemp("sim") / "phys", progress=False)
     return root, ObjectViewDataset(root)
 
 
@@ -112,3 +123,96 @@ def test_table_test_matches_brute_force():
             slow[u, c] = (pts @ R[c].T + lp[u])[:, 2].min() < -1e-4
     assert 0.1 < fast.mean() < 0.9
     np.testing.assert_array_equal(fast, slow)
+
+
+def test_v1_configs_keep_their_hash_and_views():
+    from benchmarks.datagen.scenes import camera_poses, view_plan
+
+    v1 = DatagenConfig().legacy()
+    assert v1.params_hash() == "d462ca9c79e31022a6bac8d7901c7554e7d5968412ddb3278f1a0e8e1a6093da"  # datagen-v1
+    assert DatagenConfig().params_hash() != v1.params_hash()
+    plans = [view_plan(v1, k) for k in range(8)]
+    assert {p.scene for p in plans} == {"pile"} and {p.object_set for p in plans} == {"ycb:seen"}
+    assert not any(p.noise for p in plans)
+    for k, p in enumerate(plans):
+        want = camera_poses(v1.cameras)[k % v1.cameras]
+        assert (p.T_world_cam is None) == (want is None) and (want is None or np.allclose(p.T_world_cam, want))
+
+
+def test_view_plans_mix_scenes_sets_noise_and_jittered_cameras():
+    from benchmarks.datagen.scenes import view_plan
+    from sim import CameraConfig
+
+    cfg = DatagenConfig(views=400)
+    plans = [view_plan(cfg, k) for k in range(400)]
+    assert {p.scene for p in plans} == {"pile", "packed"}
+    procedural = [p.object_set for p in plans if p.object_set.startswith("procedural:")]
+    assert 0.4 < len(procedural) / 400 < 0.6 and len(set(procedural)) == cfg.procedural_seeds
+    assert 0.4 < np.mean([p.noise for p in plans]) < 0.6
+    eyes = np.array([p.T_world_cam[:3, 3] for p in plans])
+    default = CameraConfig().T_world_cam
+    assert np.all(np.linalg.norm(eyes - default[:3, 3], axis=1) < 0.25) and eyes.std(axis=0).min() > 0.02
+    forward = np.array([p.T_world_cam[:3, 2] for p in plans])
+    assert np.all(forward @ default[:3, 2] > np.cos(np.deg2rad(20)))  # still looking at the table
+    assert np.array_equal(view_plan(cfg, 7).T_world_cam, plans[7].T_world_cam)  # a view's plan is fixed
+    with pytest.raises(ConfigError, match="held out"):
+        DatagenConfig(object_set="ycb:novel")
+
+
+def test_executable_candidates_need_the_table_the_reach_and_a_free_hand():
+    from benchmarks.datagen.executable import executable_candidates
+    from graspfom.grasp import look_rotation
+    from graspfom.grasp.approach_check import Obstacles
+
+    down = look_rotation([0.0, 0.0, -1.0], [1.0, 0.0, 0.0])
+    up = look_rotation([0.0, 0.0, 1.0], [1.0, 0.0, 0.0])  # from below the table
+    far = look_rotation([-np.sin(1.2), 0.0, -np.cos(1.2)], [0.0, 1.0, 0.0])  # steep, back towards the base
+    R = np.stack([down, up, far, down])
+    depths = np.full(4, 0.02)
+    points = np.array([[0.0, 0.0, 0.05], [0.15, 0.05, 0.05]])  # label points, world = camera frame here
+    scores = np.full((2, 4), 0.3)
+    scores[1, 3] = 0.0  # no force closure
+    widths = np.full((2, 4), 0.04)
+    blocker = np.array([[0.15, 0.05 + 0.035, 0.12]])  # on the finger path of the down grasp at point 1
+    ex = executable_candidates(scores, np.zeros((2, 4), dtype=bool), widths, points, R, depths, np.eye(4),
+                               Obstacles(np.repeat(blocker, 3, axis=0)), np.random.default_rng(0))
+    assert ex.free[0].tolist() == [True, False, False, True]  # the table and the reach rule out 1 and 2
+    assert not ex.free[1].any()  # the only candidate left hits the blocker
+    assert np.isclose(ex.fraction[0], 0.5) and ex.fraction[1] == 0.0
+    failed = np.zeros((2, 4), dtype=bool)
+    failed[0, 0] = True  # tried alone and never held
+    ex = executable_candidates(scores, np.zeros((2, 4), dtype=bool), widths, points, R, depths, np.eye(4),
+                               Obstacles(np.zeros((0, 3))), np.random.default_rng(0), failed=failed)
+    assert ex.free[0].tolist() == [False, False, False, True]
+
+
+def test_failed_physical_labels_map_onto_the_dense_labels():
+    from assets import load_object_set
+    from assets.physical_labels import PhysicalLabels
+    from assets.sdf import object_grasp_labels
+    from benchmarks.datagen.targets import failed_label_indices, failed_matrix
+    from graspfom.grasp.annotate import AnnotatorConfig, labels_to_grasps
+
+    asset = load_object_set("ycb:seen").get("013_apple")
+    labels = object_grasp_labels(asset, AnnotatorConfig(num_views=60, max_points=120), progress=False)
+    grasps = labels_to_grasps(labels, max_mu=0.4)
+    s, coll = labels["scores"], labels["collision"]
+    where = np.stack(np.nonzero((s > 0) & (s <= 0.4) & ~coll), axis=1)  # labels_to_grasps' order
+    pick = np.array([3, 10, 20])
+    phys = PhysicalLabels(grasps[pick], trials=np.array([2, 1, 0]), held=np.array([0, 1, 0]),
+                          tugged=np.zeros(3, dtype=np.int32), key="test")
+    idx = failed_label_indices(phys, labels)
+    np.testing.assert_array_equal(idx, where[pick[:1]])  # tried twice, never held; the others held or untried
+    assert failed_label_indices(None, labels).shape == (0, 4)
+    used = np.unique(np.r_[where[pick[0], 0], 0, 5])
+    m = failed_matrix(idx, used, s.shape)
+    assert m.shape == (len(used), np.prod(s.shape[1:])) and m.sum() == 1
+
+
+def test_physical_views_are_written_with_global_graspness(physical):
+    _, ds = physical
+    assert len(ds) >= 4 and sorted(set(ds.view_ids)) == [0, 1, 2, 3]
+    g_max = [float(ds[i].graspness.max()) for i in range(len(ds))]
+    pos = [bool(ds[i].positive.any()) for i in range(len(ds))]
+    assert any(pos) and all(0.0 <= g <= 1.0 for g in g_max)
+    assert len(set(np.round(g_max, 3))) > 1  # not every object normalised to 1 (the v1 rule)

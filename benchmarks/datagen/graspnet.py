@@ -22,7 +22,7 @@ import numpy as np
 
 from assets.cache import cache_key
 from assets.graspnet_dataset import CAMERAS, NUM_ANNOTATIONS, GraspNetRoot, GraspNetScene, split_scene_ids
-from benchmarks.datagen.config import DatagenConfig
+from benchmarks.datagen.config import LEGACY_VALUES, DatagenConfig
 from benchmarks.datagen.shards import build_dataset
 from benchmarks.datagen.targets import ObjectSource, object_sample
 from graspfom.errors import ConfigError
@@ -40,13 +40,13 @@ class GraspNetDatagenConfig:
     """Attributes: scenes (scene ids), camera ("realsense"/"kinect"), anns (annotation ids per scene),
     seed (point subsampling), sample: the per-sample settings shared with the sim generator (its
     ``label_radius``, ``min_points``, ``max_points``, ``num_occupancy``, ``surface_sigma``, ``cube_margin``,
-    ``anchor_poses``, ``preset``; its scene/env fields are unused)."""
+    ``anchor_poses``, ``preset``, ``graspness``; its scene/env fields are unused; v1 behaviour by default)."""
 
     scenes: tuple[int, ...]
     camera: str = "realsense"
     anns: tuple[int, ...] = tuple(range(0, NUM_ANNOTATIONS, 16))
     seed: int = 0
-    sample: DatagenConfig = DatagenConfig()
+    sample: DatagenConfig = DatagenConfig().legacy()
 
     def __post_init__(self) -> None:
         check_choice("GraspNetDatagenConfig", "camera", self.camera, CAMERAS)
@@ -99,7 +99,8 @@ def image_samples(scene: GraspNetScene, ann: int, view: int, cfg: GraspNetDatage
 def generate_graspnet(root: str | Path, cfg: GraspNetDatagenConfig, out: str | Path, progress: bool = True) -> Path:
     """Converts ``cfg.scenes`` × ``cfg.anns`` of the GraspNet-1B download at ``root`` into shards in ``out``."""
     gn = GraspNetRoot(root)
-    params = {**{k: v for k, v in asdict(cfg).items() if k != "sample"}, "sample": asdict(cfg.sample),
+    sample = {k: v for k, v in asdict(cfg.sample).items() if not (k in LEGACY_VALUES and v == LEGACY_VALUES[k])}
+    params = {**{k: v for k, v in asdict(cfg).items() if k != "sample"}, "sample": sample,
               "root": str(Path(root).resolve())}
     params_hash = cache_key(GRASPNET_DATAGEN_VERSION, params)
     objects = _Objects(gn)
@@ -145,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args(argv)
     cfg = GraspNetDatagenConfig(parse_scenes(args.scenes), args.camera, tuple(range(0, NUM_ANNOTATIONS, args.ann_stride)),
-                                args.seed, DatagenConfig())
+                                args.seed, DatagenConfig().legacy())
     root = generate_graspnet(args.root, cfg, args.out, progress=not args.no_progress)
     print(f"{root}: written")
     return 0

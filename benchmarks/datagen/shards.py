@@ -6,6 +6,7 @@ Shared by the producers of :mod:`benchmarks.datagen.sim_views` (rendered sim vie
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Any, Callable
 
@@ -14,10 +15,13 @@ from graspfom.train.dataset import ObjectSample, read_manifest, write_manifest, 
 
 
 def build_dataset(root: Path, params: dict[str, Any], params_hash: str, bounds: list[tuple[int, int]],
-                  produce: Callable[[int], list[ObjectSample]], progress: bool = True) -> Path:
+                  produce: Callable[[int], list[ObjectSample]], progress: bool = True,
+                  budget_s: float | None = None) -> Path:
     """Writes one shard per ``(first, stop)`` view range with ``produce(view)``'s samples, resuming at the
     first missing shard; the manifest is rewritten after each shard (crash-safe). Ranges without any
-    sample are listed under ``empty_views``."""
+    sample are listed under ``empty_views``. After each shard the measured seconds per view are printed;
+    with ``budget_s`` no shard is started that would, at the mean shard time so far, end past the budget
+    (the manifest then says ``complete: false`` and a rerun resumes)."""
     shards: list[dict[str, Any]] = []
     empty: list[list[int]] = []
     if (root / "manifest.json").exists():
@@ -40,7 +44,13 @@ def build_dataset(root: Path, params: dict[str, Any], params_hash: str, bounds: 
                               "complete": len(shards) + len(empty) == len(bounds), "shards": shards,
                               "empty_views": sorted(empty)})
 
+    t_start, views_done = time.perf_counter(), 0
     for first, stop in todo:
+        elapsed = time.perf_counter() - t_start
+        if budget_s is not None and views_done and elapsed + elapsed / views_done * (stop - first) > budget_s:
+            print(f"datagen {root.name}: budget of {budget_s:.0f} s reached after {views_done} views; rerun to resume",
+                  flush=True)
+            break
         samples = []
         for view in range(first, stop):
             samples.extend(produce(view))
@@ -54,6 +64,9 @@ def build_dataset(root: Path, params: dict[str, Any], params_hash: str, bounds: 
         else:
             empty.append([first, stop])
         write()
+        views_done += stop - first
+        print(f"datagen {root.name}: views {first}-{stop - 1} done, {(time.perf_counter() - t_start) / views_done:.2f} "
+              f"s per view (mean over {views_done} views this run)", flush=True)
     if bar is not None:
         bar.close()
     if not todo:

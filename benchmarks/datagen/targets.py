@@ -12,9 +12,11 @@ from typing import Any, Callable, Mapping, TypeVar
 import numpy as np
 from scipy.spatial import cKDTree
 
+from assets.physical_labels import PhysicalLabels
 from assets.sdf import object_grasp_labels, object_sdf, surface_samples
 from assets.types import ObjectAsset
 from benchmarks.datagen.config import DatagenConfig
+from benchmarks.datagen.executable import HAND_VOXEL, Executable
 from graspfom.grasp import DEFAULT_GRIPPER, GripperGeometry, invert_transform, transform_points
 from graspfom.grasp.analytic import voxel_downsample
 from graspfom.grasp.annotate import AnnotatorConfig, fibonacci_views, scene_collision_labels, viewpoint_rotations
@@ -49,9 +51,12 @@ class ObjectSource:
     surface: np.ndarray
 
 
-#: ``blocked(sub_labels, used, lp_cam, R_cam, depths) -> (U, C) bool`` scene collisions of the label points
-#: ``used`` (rows of ``sub_labels``; camera-frame ``lp_cam``) for the C candidate rotations / depths.
-Blocker = Callable[[Mapping[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+#: ``blocked(sub_labels, used, lp_cam, R_cam, depths)`` for the label points ``used`` (rows of ``sub_labels``;
+#: camera-frame ``lp_cam``) and the C candidate rotations / depths: either (U, C) bool scene collisions (the
+#: sample's valid candidates are the rest of the analytically valid ones), or the judged
+#: :class:`~benchmarks.datagen.executable.Executable` candidates.
+Blocker = Callable[[Mapping[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+                   "np.ndarray | Executable"]
 
 
 class AssetData:
@@ -79,10 +84,58 @@ class AssetData:
     def scene_points(self, asset: ObjectAsset) -> np.ndarray:
         return self._get("scene", asset, lambda: voxel_downsample(self.surface(asset), SCENE_VOXEL))
 
+    def hand_points(self, asset: ObjectAsset) -> np.ndarray:
+        """Surface samples :data:`~benchmarks.datagen.executable.HAND_VOXEL` apart (the physical hand test)."""
+        return self._get("hand", asset, lambda: voxel_downsample(self.surface(asset), HAND_VOXEL))
+
+    def failed_labels(self, asset: ObjectAsset) -> np.ndarray:
+        """(F, 4) label indices (point, view, angle, depth) of the label grasps executed alone on the object that
+        were never held (physics-validated labels, where built for the current physics; else none)."""
+        return self._get("failed", asset, lambda: _failed_labels(asset, self.labels(asset)))
+
     def source(self, asset: ObjectAsset) -> ObjectSource:
         gid = -1 if asset.graspnet_id is None else int(asset.graspnet_id)
         return ObjectSource(asset.name, gid, np.asarray(asset.com, dtype=np.float64), self.labels(asset),
                             self.sdf(asset), self.surface(asset))
+
+
+def _failed_labels(asset: ObjectAsset, labels: Mapping[str, np.ndarray]) -> np.ndarray:
+    from benchmarks.calibration.labels import physical_labels
+
+    return failed_label_indices(physical_labels(asset, build=False), labels)
+
+
+def failed_label_indices(phys: PhysicalLabels | None, labels: Mapping[str, np.ndarray]) -> np.ndarray:
+    """(F, 4) indices (point, view, angle, depth) into the dense ``labels`` of the physical labels tried and never
+    held (matched by point, nearest rotation and depth; labels of another layout match nothing)."""
+    if phys is None:
+        return np.zeros((0, 4), dtype=np.int64)
+    g = phys.grasps[(phys.trials > 0) & (phys.held == 0)]
+    if len(g) == 0:
+        return np.zeros((0, 4), dtype=np.int64)
+    _, n_views, n_angles, n_depths = labels["scores"].shape
+    dist, point = cKDTree(labels["points"].astype(np.float64)).query(g.translations)
+    R, depths = _candidate_rotations(labels, np.eye(3))
+    R_va = R[::n_depths].reshape(-1, 9)  # (V·A, 9)
+    err = ((g.rotations.reshape(-1, 1, 9) - R_va[None]) ** 2).sum(-1)  # (F, V·A)
+    va = np.argmin(err, axis=1)
+    gap = np.abs(g.depths[:, None] - depths[:n_depths][None])
+    d = np.argmin(gap, axis=1)
+    idx = np.stack([point, va // n_angles, va % n_angles, d], axis=1)
+    exact = (dist < 1e-6) & (err[np.arange(len(g)), va] < 1e-8) & (gap[np.arange(len(g)), d] < 1e-6)
+    return idx[exact]
+
+
+def failed_matrix(failed: np.ndarray, used: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """(U, V·A·D) bool: the failed labels (:meth:`AssetData.failed_labels`) at the sorted label points ``used``;
+    ``shape`` is the labels' (points, V, A, D)."""
+    out = np.zeros((len(used),) + tuple(shape[1:]), dtype=bool)
+    if len(failed) and len(used):
+        rows = np.searchsorted(used, failed[:, 0])
+        hit = (rows < len(used)) & (used[np.minimum(rows, len(used) - 1)] == failed[:, 0])
+        f = failed[hit]
+        out[rows[hit], f[:, 1], f[:, 2], f[:, 3]] = True
+    return out.reshape(len(used), -1)
 
 
 def _candidate_rotations(labels: Mapping[str, np.ndarray], R_cam_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -160,6 +213,7 @@ def object_sample(cloud: ObjectCloud, src: ObjectSource, T_cam_obj: np.ndarray, 
         T_cam_obj: its pose (object frame) in the camera. blocked_fn: the scene-collision test (:data:`Blocker`).
     """
     labels = src.labels
+    scale = cfg.graspness_scale if cfg.graspness == "global" else None
     lp_cam = transform_points(T_cam_obj, labels["points"].astype(np.float64))
     dist, nn = cKDTree(lp_cam).query(cloud.points)
     near = dist <= cfg.label_radius
@@ -173,13 +227,17 @@ def object_sample(cloud: ObjectCloud, src: ObjectSource, T_cam_obj: np.ndarray, 
         R, depths = _candidate_rotations(labels, T_cam_obj[:3, :3])
         c = len(depths)
         scores = sub["scores"].reshape(len(used), -1).astype(np.float64)
-        blocked = blocked_fn(sub, used, lp_cam[used], R, depths)
-        free = ~blocked & ~sub["collision"].reshape(len(used), -1) & (scores > 0)
+        judged = blocked_fn(sub, used, lp_cam[used], R, depths)
+        if isinstance(judged, Executable):
+            free, fraction = judged.free, judged.fraction
+        else:
+            free, fraction = ~judged & ~sub["collision"].reshape(len(used), -1) & (scores > 0), None
         friction = np.where(scores > 0, scores, np.inf)
         com = transform_points(T_cam_obj, src.com[None])[0]
         tgt = targets_from_candidates(lp_cam[used], np.broadcast_to(R, (len(used), c, 3, 3)),
                                       np.broadcast_to(depths, (len(used), c)), friction, free, com,
-                                      np.zeros((0, 3)), np.zeros(0), model_cfg)
+                                      np.zeros((0, 3)), np.zeros(0), model_cfg, valid_fraction=fraction,
+                                      graspness_scale=scale)
         row = np.searchsorted(used, nn[near])
         graspness[near], quality[near], affordance[near] = tgt.graspness[row], tgt.quality[row], tgt.affordance[row]
         positive[near], pose[near] = tgt.positive[row], tgt.pose[row]

@@ -9,7 +9,8 @@ friction coefficient that gives force closure (inf: none) and a collision-free f
 - **quality** q_ic = clip(log(μ_max / μ_ic) / log(μ_max / μ_min), 0, 1) for valid ones, else 0
   (GSNet's score transform); the point target q_i = max_c q_ic.
 - **graspness** s_i = (fraction of valid candidates at i) / (largest such fraction on the object),
-  GSNet's min-max normalised point graspness, in [0, 1].
+  GSNet's min-max normalised point graspness, in [0, 1]; or, with a global ``graspness_scale``,
+  min(fraction / scale, 1), so that points of hard, cluttered objects score lower than easy ones.
 - **positive** (Ω⁺): points with at least one valid candidate.
 - **best pose** x0_i: the canonical normalised [6-D rotation, depth] of the best candidate (highest q,
   ties to the deeper grasp), :func:`graspfom.model.anchors.encode_pose_targets`.
@@ -79,8 +80,14 @@ def targets_from_candidates(
     occ_labels: npt.ArrayLike,
     config: ModelConfig,
     target_config: TargetConfig | None = None,
+    valid_fraction: npt.ArrayLike | None = None,
+    graspness_scale: float | None = None,
 ) -> PointTargets:
     """Builds :class:`PointTargets` from per-point candidates (definitions in the module docstring).
+
+    ``valid_fraction`` (N,): the share of each point's candidates that are valid when only some were
+    tested (default: the share of ``collision_free`` & μ ≤ mu_valid). ``graspness_scale``: graspness is
+    min(fraction / scale, 1), comparable across objects; None normalises by the object's largest fraction.
 
     Args:
         points: (N, 3) query points, camera frame [m].
@@ -99,10 +106,19 @@ def targets_from_candidates(
         raise ValueError(f"candidate arrays disagree: points {p.shape}, rotations {R.shape}, depths {d.shape}, "
                          f"friction {mu.shape}; expected (N, 3), (N, C, 3, 3), (N, C), (N, C)")
     valid = np.asarray(collision_free, dtype=bool) & (mu <= cfg.mu_valid)
-    q_c = candidate_quality(mu, valid, cfg)
-    frac = valid.mean(axis=1)
-    graspness = frac / frac.max() if frac.max() > 0 else frac
-    best = np.argmax(q_c + 1e-6 * d * valid, axis=1)  # ties → deeper
+    vu, vc = np.nonzero(valid)  # the valid candidates are few: quality and the best one only there
+    q_v = candidate_quality(mu[vu, vc], np.ones(vu.size, dtype=bool), cfg)
+    order = np.lexsort((-(q_v + 1e-6 * d[vu, vc]), vu))  # per point best first, ties → deeper, then lower c
+    first = order[np.r_[True, vu[order][1:] != vu[order][:-1]]] if vu.size else order
+    best = np.zeros(n, dtype=np.int64)
+    best[vu[first]] = vc[first]
+    quality = np.zeros(n)
+    quality[vu[first]] = q_v[first]
+    frac = valid.mean(axis=1) if valid_fraction is None else np.asarray(valid_fraction, dtype=np.float64)
+    if graspness_scale is not None:
+        graspness = np.minimum(frac / graspness_scale, 1.0)
+    else:
+        graspness = frac / frac.max() if frac.max() > 0 else frac
     rows = np.arange(n)
     R_best, d_best = R[rows, best], d[rows, best]
     positive = valid.any(axis=1)
@@ -112,6 +128,6 @@ def targets_from_candidates(
     y = R_best[:, :, 1]
     r = np.linalg.norm(to_com - np.sum(to_com * y, axis=1, keepdims=True) * y, axis=1)
     affordance = np.where(positive, np.exp(-(r**2) / (2.0 * cfg.affordance_sigma**2)), 0.0)
-    return PointTargets(graspness=graspness, quality=q_c.max(axis=1), affordance=affordance, positive=positive,
+    return PointTargets(graspness=graspness, quality=quality, affordance=affordance, positive=positive,
                         pose=pose, occ_points=np.asarray(occ_points, dtype=np.float64),
                         occ_labels=np.asarray(occ_labels, dtype=np.float64))

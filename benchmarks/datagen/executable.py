@@ -1,0 +1,107 @@
+"""Which of an object's label grasps an attempt can carry out in a rendered scene (positives of sim views).
+
+A label candidate (label point u, candidate c = one (view, angle, depth) of the annotator) is executable when
+
+1. analytically valid: 0 < μ ≤ ``mu_valid`` and free of the object itself for the annotator's box hand, and
+   not a grasp that failed when it was executed alone (physics-validated labels,
+   :func:`benchmarks.calibration.labels.physical_labels` with ``build=False``: tried and never held);
+2. the physical swept hand (:mod:`graspfom.grasp.approach_check`: fingers opened by the attempt's
+   ``SimConfig.width_margin``, palm and wrist, along the whole ``pregrasp_distance`` approach) stays above
+   the table top (exact plane test) ...
+3. ... and the Panda reaches it (:data:`graspfom.grasp.reach.PANDA_REACH`, P ≥ ``MIN_REACH``);
+4. that hand, grown by ``CLEARANCE``, holds no surface sample of any object on the table (the grasped one
+   included; samples :data:`HAND_VOXEL` apart).
+
+Tests 1–3 are vectorised over every candidate. Test 4 is the expensive one, so per label point it runs
+on the ``pose_tests`` best candidates that pass 1–3 (by label quality; the best free one is the point's
+pose target) and on ``fraction_tests`` more drawn at random, all in one query per label point
+(:class:`graspfom.grasp.approach_check.Obstacles` shares it between candidates of one origin). The
+point's executable fraction is estimated as (share of its C candidates passing 1–3) × (share of its tested
+candidates passing 4). Frames: camera (OpenCV) unless named; metres.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from graspfom.grasp import GraspGroup
+from graspfom.grasp.approach_check import Obstacles, approach_below_plane
+from graspfom.grasp.reach import PANDA_REACH
+from graspfom.model.targets import TargetConfig, candidate_quality
+from sim import SimConfig
+
+#: Surface-sample spacing [m] of the objects the swept hand is tested against.
+HAND_VOXEL = 0.008
+#: Distance [m] the swept hand keeps from the objects (the oracle's 3 mm).
+CLEARANCE = 0.003
+#: Distance [m] the swept hand keeps above the table top (the oracle's).
+TABLE_CLEARANCE = 0.001
+#: Smallest reach probability of an executable grasp.
+MIN_REACH = 0.5
+
+
+@dataclass(frozen=True)
+class Executable:
+    """Attributes:
+    free: (U, C) bool, candidates tested executable (every test passed).
+    fraction: (U,) estimated share of each label point's C candidates that are executable.
+    tested: number of candidates that went through the hand-versus-objects test.
+    """
+
+    free: np.ndarray
+    fraction: np.ndarray
+    tested: int
+
+
+def executable_candidates(scores: np.ndarray, collision: np.ndarray, widths: np.ndarray, points: np.ndarray,
+                          rotations: np.ndarray, depths: np.ndarray, T_world_cam: np.ndarray, obstacles: Obstacles,
+                          rng: np.random.Generator, failed: np.ndarray | None = None, pose_tests: int = 4,
+                          fraction_tests: int = 2, sim_config: SimConfig | None = None) -> Executable:
+    """The executable candidates of U label points (module docstring).
+
+    Args:
+        scores, collision, widths: (U, C) label μ (≤ 0: none), self-collision flags and widths [m].
+        points: (U, 3) label points. rotations: (C, 3, 3) and depths: (C,) of the candidates.
+        T_world_cam: the camera pose. obstacles: the objects' surface samples (camera frame).
+        rng: draws the candidates of the fraction estimate. failed: (U, C) bool, physically failed labels.
+        sim_config: the attempts' margins (``SimConfig()`` by default).
+    """
+    sc = sim_config or SimConfig()
+    u_count, c_count = scores.shape
+    ok = (scores > 0) & (scores <= TargetConfig().mu_valid) & ~collision
+    if failed is not None:
+        ok &= ~failed
+    u_idx, c_idx = np.nonzero(ok)
+    free = np.zeros((u_count, c_count), dtype=bool)
+    if u_idx.size == 0:
+        return Executable(free, np.zeros(u_count), 0)
+    cand = GraspGroup.from_poses(rotations[c_idx], points[u_idx], np.minimum(widths[u_idx, c_idx], 0.1),
+                                 depths=depths[c_idx])
+    world = cand.transformed(T_world_cam)
+    passing = ~approach_below_plane(world, sc.width_margin, sc.pregrasp_distance, clearance=TABLE_CLEARANCE)
+    if sc.robot == "panda":
+        passing &= PANDA_REACH.probability(world) >= MIN_REACH
+    n_pass = np.bincount(u_idx[passing], minlength=u_count)
+    # rank the passing candidates of each label point by quality; the best pose_tests, and fraction_tests at random
+    q = candidate_quality(scores[u_idx, c_idx], np.ones(u_idx.size, dtype=bool), TargetConfig())
+    order = np.lexsort((rng.random(u_idx.size), -q, ~passing, u_idx))  # by point, passing first, best first
+    start = np.searchsorted(u_idx[order], np.arange(u_count))
+    rank = np.empty(u_idx.size, dtype=np.int64)
+    rank[order] = np.arange(u_idx.size) - np.repeat(start, np.bincount(u_idx, minlength=u_count))
+    test = passing & (rank < pose_tests)
+    extra = passing & ~test
+    if fraction_tests > 0 and extra.any():
+        pick = np.nonzero(extra)[0]
+        pick = pick[np.lexsort((rng.random(pick.size), u_idx[pick]))]
+        first = np.searchsorted(u_idx[pick], u_idx[pick], side="left")
+        test[pick[np.arange(pick.size) - first < fraction_tests]] = True
+    hits = obstacles.counts(cand[test], sc.width_margin, sc.pregrasp_distance, clearance=CLEARANCE) > 0
+    tested = np.nonzero(test)[0]
+    good = tested[~hits]
+    free[u_idx[good], c_idx[good]] = True
+    n_tested = np.bincount(u_idx[tested], minlength=u_count)
+    n_free = np.bincount(u_idx[good], minlength=u_count)
+    share = np.divide(n_free, n_tested, out=np.zeros(u_count), where=n_tested > 0)
+    return Executable(free, n_pass / c_count * share, int(test.sum()))
