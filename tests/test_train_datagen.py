@@ -159,8 +159,17 @@ def test_view_plans_mix_scenes_sets_noise_and_jittered_cameras():
         DatagenConfig(object_set="ycb:novel")
 
 
+def _dense_labels(scores):
+    """Dense annotator-layout labels of U points × (1 view, C angles, 1 depth) with these μ, widths 4 cm."""
+    u, c = scores.shape
+    offsets = np.zeros((u, 1, c, 1, 3), dtype=np.float32)
+    offsets[..., 2] = 0.04
+    return {"scores": scores.reshape(u, 1, c, 1).astype(np.float32), "collision": np.zeros((u, 1, c, 1), dtype=bool),
+            "offsets": offsets}
+
+
 def test_executable_candidates_need_the_table_the_reach_and_a_free_hand():
-    from benchmarks.datagen.executable import executable_candidates
+    from benchmarks.datagen.executable import analytic_candidates, executable_candidates
     from graspfom.grasp import look_rotation
     from graspfom.grasp.approach_check import Obstacles
 
@@ -172,25 +181,32 @@ def test_executable_candidates_need_the_table_the_reach_and_a_free_hand():
     points = np.array([[0.0, 0.0, 0.05], [0.15, 0.05, 0.05]])  # label points, world = camera frame here
     scores = np.full((2, 4), 0.3)
     scores[1, 3] = 0.0  # no force closure
-    widths = np.full((2, 4), 0.04)
+    labels = _dense_labels(scores)
     blocker = np.array([[0.15, 0.05 + 0.035, 0.12]])  # on the finger path of the down grasp at point 1
-    ex = executable_candidates(scores, np.zeros((2, 4), dtype=bool), widths, points, R, depths, np.eye(4),
-                               Obstacles(np.repeat(blocker, 3, axis=0)), np.random.default_rng(0))
-    assert ex.free[0].tolist() == [True, False, False, True]  # the table and the reach rule out 1 and 2
-    assert not ex.free[1].any()  # the only candidate left hits the blocker
-    assert np.isclose(ex.fraction[0], 0.5) and ex.fraction[1] == 0.0
-    failed = np.zeros((2, 4), dtype=bool)
-    failed[0, 0] = True  # tried alone and never held
-    ex = executable_candidates(scores, np.zeros((2, 4), dtype=bool), widths, points, R, depths, np.eye(4),
-                               Obstacles(np.zeros((0, 3))), np.random.default_rng(0), failed=failed)
-    assert ex.free[0].tolist() == [False, False, False, True]
+
+    def run(valid, obstacles):
+        ex = executable_candidates(valid, 2, 4, points, R, depths, np.eye(4), Obstacles(obstacles),
+                                   np.random.default_rng(0))
+        free = np.zeros((2, 4), dtype=bool)
+        free[ex.point, ex.cand] = True
+        return ex, free
+
+    ex, free = run(analytic_candidates(labels), np.repeat(blocker, 3, axis=0))
+    assert free[0].tolist() == [True, False, False, True]  # the table and the reach rule out 1 and 2
+    assert not free[1].any()  # the only candidate left hits the blocker
+    assert np.isclose(ex.fraction[0], 0.5) and ex.fraction[1] == 0.0 and np.allclose(ex.mu, 0.3)
+    failed = np.array([[0, 0, 0, 0]])  # point 0, candidate 0: tried alone and never held
+    ex, free = run(analytic_candidates(labels, failed), np.zeros((0, 3)))
+    assert free[0].tolist() == [False, False, False, True]
+    assert analytic_candidates(labels).at(np.array([1])).point.tolist() == [0, 0, 0]  # renumbered
 
 
 def test_failed_physical_labels_map_onto_the_dense_labels():
     from assets import load_object_set
     from assets.physical_labels import PhysicalLabels
     from assets.sdf import object_grasp_labels
-    from benchmarks.datagen.targets import failed_label_indices, failed_matrix
+    from benchmarks.datagen.executable import analytic_candidates
+    from benchmarks.datagen.targets import failed_label_indices
     from graspfom.grasp.annotate import AnnotatorConfig, labels_to_grasps
 
     asset = load_object_set("ycb:seen").get("013_apple")
@@ -204,9 +220,8 @@ def test_failed_physical_labels_map_onto_the_dense_labels():
     idx = failed_label_indices(phys, labels)
     np.testing.assert_array_equal(idx, where[pick[:1]])  # tried twice, never held; the others held or untried
     assert failed_label_indices(None, labels).shape == (0, 4)
-    used = np.unique(np.r_[where[pick[0], 0], 0, 5])
-    m = failed_matrix(idx, used, s.shape)
-    assert m.shape == (len(used), np.prod(s.shape[1:])) and m.sum() == 1
+    all_c, kept = analytic_candidates(labels), analytic_candidates(labels, idx)
+    assert len(kept.point) == len(all_c.point) - 1
 
 
 def test_physical_views_are_written_with_global_graspness(physical):

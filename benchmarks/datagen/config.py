@@ -20,7 +20,7 @@ GRASPNESS_MODES = ("global", "object")
 LEGACY_VALUES = {"label_views": 300, "label_points": 400, "scenes": ("pile",), "procedural_fraction": 0.0,
                  "procedural_seeds": 6, "noise_fraction": 0.0, "camera": "cycle", "camera_jitter": 0.04,
                  "target_jitter": 0.03, "hand": "graspnet", "physical_labels": False, "graspness": "object",
-                 "graspness_scale": 0.004, "pose_tests": 4, "fraction_tests": 2}
+                 "graspness_scale": 0.004, "pose_tests": 2, "fraction_tests": 1}
 
 
 @dataclass(frozen=True)
@@ -88,8 +88,8 @@ class DatagenConfig:
     physical_labels: bool = True
     graspness: str = "global"
     graspness_scale: float = 0.004
-    pose_tests: int = 4
-    fraction_tests: int = 2
+    pose_tests: int = 2
+    fraction_tests: int = 1
 
     def __post_init__(self) -> None:
         for name in ("views", "num_objects", "cameras", "min_points", "max_points", "num_occupancy", "anchor_poses",

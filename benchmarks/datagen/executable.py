@@ -23,6 +23,7 @@ candidates passing 4). Frames: camera (OpenCV) unless named; metres.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Mapping
 
 import numpy as np
 
@@ -33,7 +34,7 @@ from graspfom.model.targets import TargetConfig, candidate_quality
 from sim import SimConfig
 
 #: Surface-sample spacing [m] of the objects the swept hand is tested against.
-HAND_VOXEL = 0.008
+HAND_VOXEL = 0.010
 #: Distance [m] the swept hand keeps from the objects (the oracle's 3 mm).
 CLEARANCE = 0.003
 #: Distance [m] the swept hand keeps above the table top (the oracle's).
@@ -43,53 +44,79 @@ MIN_REACH = 0.5
 
 
 @dataclass(frozen=True)
+class Candidates:
+    """Analytically valid label candidates (test 1 passed), one row each: ``point`` (M,) label point index,
+    ``cand`` (M,) candidate index c (flat view · angle · depth), ``mu`` (M,) friction, ``width`` (M,) [m]."""
+
+    point: np.ndarray
+    cand: np.ndarray
+    mu: np.ndarray
+    width: np.ndarray
+
+    def at(self, used: np.ndarray) -> "Candidates":
+        """The candidates of the sorted label points ``used``, their ``point`` renumbered 0..len(used)-1."""
+        keep = np.isin(self.point, used)
+        return Candidates(np.searchsorted(used, self.point[keep]), self.cand[keep], self.mu[keep], self.width[keep])
+
+
+def analytic_candidates(labels: Mapping[str, np.ndarray], failed: np.ndarray | None = None) -> Candidates:
+    """Test 1 of the module docstring over every label point of dense annotator ``labels``; ``failed``: (F, 4)
+    (point, view, angle, depth) indices of physically failed labels, left out."""
+    s, coll = labels["scores"], labels["collision"]
+    ok = (s > 0) & (s <= TargetConfig().mu_valid) & ~coll
+    if failed is not None and len(failed):
+        ok[failed[:, 0], failed[:, 1], failed[:, 2], failed[:, 3]] = False
+    p, v, a, d = np.nonzero(ok)
+    cand = np.ravel_multi_index((v, a, d), s.shape[1:])
+    return Candidates(p, cand, s[p, v, a, d].astype(np.float64), labels["offsets"][p, v, a, d, 2].astype(np.float64))
+
+
+@dataclass(frozen=True)
 class Executable:
     """Attributes:
-    free: (U, C) bool, candidates tested executable (every test passed).
+    point, cand, mu: (K,) the candidates tested executable (every test passed), by label point then candidate,
+        and their friction.
     fraction: (U,) estimated share of each label point's C candidates that are executable.
     tested: number of candidates that went through the hand-versus-objects test.
     """
 
-    free: np.ndarray
+    point: np.ndarray
+    cand: np.ndarray
+    mu: np.ndarray
     fraction: np.ndarray
     tested: int
 
 
-def executable_candidates(scores: np.ndarray, collision: np.ndarray, widths: np.ndarray, points: np.ndarray,
+def executable_candidates(valid: Candidates, num_points: int, num_candidates: int, points: np.ndarray,
                           rotations: np.ndarray, depths: np.ndarray, T_world_cam: np.ndarray, obstacles: Obstacles,
-                          rng: np.random.Generator, failed: np.ndarray | None = None, pose_tests: int = 4,
-                          fraction_tests: int = 2, sim_config: SimConfig | None = None) -> Executable:
-    """The executable candidates of U label points (module docstring).
+                          rng: np.random.Generator, pose_tests: int = 2, fraction_tests: int = 1,
+                          sim_config: SimConfig | None = None) -> Executable:
+    """Tests 2–4 of the module docstring on the analytically valid candidates of ``num_points`` label points.
 
     Args:
-        scores, collision, widths: (U, C) label μ (≤ 0: none), self-collision flags and widths [m].
+        valid: their candidates (:meth:`Candidates.at`). num_candidates: C, candidates per label point.
         points: (U, 3) label points. rotations: (C, 3, 3) and depths: (C,) of the candidates.
         T_world_cam: the camera pose. obstacles: the objects' surface samples (camera frame).
-        rng: draws the candidates of the fraction estimate. failed: (U, C) bool, physically failed labels.
+        rng: draws the candidates of the fraction estimate.
         sim_config: the attempts' margins (``SimConfig()`` by default).
     """
     sc = sim_config or SimConfig()
-    u_count, c_count = scores.shape
-    ok = (scores > 0) & (scores <= TargetConfig().mu_valid) & ~collision
-    if failed is not None:
-        ok &= ~failed
-    u_idx, c_idx = np.nonzero(ok)
-    free = np.zeros((u_count, c_count), dtype=bool)
+    u_idx, c_idx = valid.point, valid.cand
+    none = np.zeros(0, dtype=np.int64)
     if u_idx.size == 0:
-        return Executable(free, np.zeros(u_count), 0)
-    cand = GraspGroup.from_poses(rotations[c_idx], points[u_idx], np.minimum(widths[u_idx, c_idx], 0.1),
-                                 depths=depths[c_idx])
+        return Executable(none, none, np.zeros(0), np.zeros(num_points), 0)
+    cand = GraspGroup.from_poses(rotations[c_idx], points[u_idx], np.minimum(valid.width, 0.1), depths=depths[c_idx])
     world = cand.transformed(T_world_cam)
     passing = ~approach_below_plane(world, sc.width_margin, sc.pregrasp_distance, clearance=TABLE_CLEARANCE)
     if sc.robot == "panda":
         passing &= PANDA_REACH.probability(world) >= MIN_REACH
-    n_pass = np.bincount(u_idx[passing], minlength=u_count)
+    n_pass = np.bincount(u_idx[passing], minlength=num_points)
     # rank the passing candidates of each label point by quality; the best pose_tests, and fraction_tests at random
-    q = candidate_quality(scores[u_idx, c_idx], np.ones(u_idx.size, dtype=bool), TargetConfig())
+    q = candidate_quality(valid.mu, np.ones(u_idx.size, dtype=bool), TargetConfig())
     order = np.lexsort((rng.random(u_idx.size), -q, ~passing, u_idx))  # by point, passing first, best first
-    start = np.searchsorted(u_idx[order], np.arange(u_count))
+    start = np.searchsorted(u_idx[order], np.arange(num_points))
     rank = np.empty(u_idx.size, dtype=np.int64)
-    rank[order] = np.arange(u_idx.size) - np.repeat(start, np.bincount(u_idx, minlength=u_count))
+    rank[order] = np.arange(u_idx.size) - np.repeat(start, np.bincount(u_idx, minlength=num_points))
     test = passing & (rank < pose_tests)
     extra = passing & ~test
     if fraction_tests > 0 and extra.any():
@@ -97,11 +124,11 @@ def executable_candidates(scores: np.ndarray, collision: np.ndarray, widths: np.
         pick = pick[np.lexsort((rng.random(pick.size), u_idx[pick]))]
         first = np.searchsorted(u_idx[pick], u_idx[pick], side="left")
         test[pick[np.arange(pick.size) - first < fraction_tests]] = True
-    hits = obstacles.counts(cand[test], sc.width_margin, sc.pregrasp_distance, clearance=CLEARANCE) > 0
     tested = np.nonzero(test)[0]
+    hits = obstacles.counts(cand[tested], sc.width_margin, sc.pregrasp_distance, clearance=CLEARANCE) > 0
     good = tested[~hits]
-    free[u_idx[good], c_idx[good]] = True
-    n_tested = np.bincount(u_idx[tested], minlength=u_count)
-    n_free = np.bincount(u_idx[good], minlength=u_count)
-    share = np.divide(n_free, n_tested, out=np.zeros(u_count), where=n_tested > 0)
-    return Executable(free, n_pass / c_count * share, int(test.sum()))
+    good = good[np.lexsort((c_idx[good], u_idx[good]))]
+    n_tested = np.bincount(u_idx[tested], minlength=num_points)
+    n_free = np.bincount(u_idx[good], minlength=num_points)
+    share = np.divide(n_free, n_tested, out=np.zeros(num_points), where=n_tested > 0)
+    return Executable(u_idx[good], c_idx[good], valid.mu[good], n_pass / num_candidates * share, int(tested.size))

@@ -89,7 +89,7 @@ def image_samples(scene: GraspNetScene, ann: int, view: int, cfg: GraspNetDatage
         T_cam_obj = annotation.T_cam_obj[annotation.object_ids.index(obj_id)]
         coll = collisions[scene.object_ids.index(obj_id)]
 
-        def blocked(sub, used, lp_cam, R, depths, coll=coll):
+        def blocked(labels, used, lp_cam, R, depths, coll=coll):
             return coll[used].reshape(len(used), -1)
 
         out.append(object_sample(cloud, objects(obj_id), T_cam_obj, blocked, view, cfg.sample, model_cfg, rng))

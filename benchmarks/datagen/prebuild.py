@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import os
 import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 
@@ -42,8 +43,8 @@ def _build_one(job: tuple[str, str, DatagenConfig]) -> tuple[str, float]:
     return f"{spec}/{name}", time.perf_counter() - t0
 
 
-def prebuild(cfg: DatagenConfig, workers: int = 1) -> list[tuple[str, float]]:
-    """Builds every object of :func:`object_sets`; returns (set/name, seconds) per object."""
+def prebuild(cfg: DatagenConfig, workers: int = 1) -> Iterator[tuple[str, float]]:
+    """Builds every object of :func:`object_sets`, yielding (set/name, seconds) as each is done."""
     from envs.objects import resolve_object_set
 
     jobs = []
@@ -51,9 +52,10 @@ def prebuild(cfg: DatagenConfig, workers: int = 1) -> list[tuple[str, float]]:
         names = cfg.objects if cfg.objects is not None and spec == cfg.object_set else resolve_object_set(spec).names
         jobs.extend((spec, n, cfg) for n in names)
     if workers <= 1:
-        return [_build_one(j) for j in jobs]
+        yield from map(_build_one, jobs)
+        return
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        return list(pool.map(_build_one, jobs))
+        yield from pool.map(_build_one, jobs)
 
 
 def main(argv: list[str] | None = None) -> int:

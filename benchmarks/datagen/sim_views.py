@@ -46,8 +46,7 @@ from benchmarks.datagen.config import LEGACY_VALUES, DatagenConfig
 from benchmarks.datagen.executable import executable_candidates
 from benchmarks.datagen.scenes import ViewEnvs, camera_poses, view_plan
 from benchmarks.datagen.shards import build_dataset
-from benchmarks.datagen.targets import (AssetData, Blocker, failed_matrix, object_sample, other_objects_cam,
-                                        sim_blocked)
+from benchmarks.datagen.targets import AssetData, Blocker, object_sample, other_objects_cam, sim_blocked
 from graspfom.grasp import invert_transform, transform_points
 from graspfom.grasp.approach_check import Obstacles
 from graspfom.model import MODEL_PRESETS, ModelConfig
@@ -63,18 +62,16 @@ def _judge(cfg: DatagenConfig, data: AssetData, asset: ObjectAsset, T_cam_obj: n
            others: np.ndarray, obstacles: Obstacles | None, rng: np.random.Generator) -> Blocker:
     """The scene test of one object's label candidates (:data:`benchmarks.datagen.targets.Blocker`)."""
     if cfg.hand == "graspnet":
-        def blocked(sub, used, lp_cam, R, depths):
+        def blocked(labels, used, lp_cam, R, depths):
+            sub = {k: labels[k][used] for k in ("points", "offsets", "collision", "scores")}
             return sim_blocked(sub, lp_cam, T_cam_obj, T_world_cam, others, R, depths)
         return blocked
-    failed = data.failed_labels(asset) if cfg.physical_labels else np.zeros((0, 4), dtype=np.int64)
+    valid = data.candidates(asset, cfg.physical_labels)
 
-    def executable(sub, used, lp_cam, R, depths):
-        u = len(used)
-        return executable_candidates(
-            sub["scores"].reshape(u, -1).astype(np.float64), sub["collision"].reshape(u, -1),
-            sub["offsets"][..., 2].reshape(u, -1).astype(np.float64), lp_cam, R, depths, T_world_cam, obstacles, rng,
-            failed=failed_matrix(failed, used, sub["scores"].shape) if len(failed) else None,
-            pose_tests=cfg.pose_tests, fraction_tests=cfg.fraction_tests, sim_config=SimConfig())
+    def executable(labels, used, lp_cam, R, depths):
+        return executable_candidates(valid.at(used), len(used), len(depths), lp_cam, R, depths, T_world_cam,
+                                     obstacles, rng, pose_tests=cfg.pose_tests, fraction_tests=cfg.fraction_tests,
+                                     sim_config=SimConfig())
     return executable
 
 

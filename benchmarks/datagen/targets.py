@@ -16,13 +16,13 @@ from assets.physical_labels import PhysicalLabels
 from assets.sdf import object_grasp_labels, object_sdf, surface_samples
 from assets.types import ObjectAsset
 from benchmarks.datagen.config import DatagenConfig
-from benchmarks.datagen.executable import HAND_VOXEL, Executable
+from benchmarks.datagen.executable import HAND_VOXEL, Candidates, Executable, analytic_candidates
 from graspfom.grasp import DEFAULT_GRIPPER, GripperGeometry, invert_transform, transform_points
 from graspfom.grasp.analytic import voxel_downsample
 from graspfom.grasp.annotate import AnnotatorConfig, fibonacci_views, scene_collision_labels, viewpoint_rotations
 from graspfom.grasp.sdf import SdfGrid
 from graspfom.model import ModelConfig, encode_pose_targets, normalization_from_points
-from graspfom.model.targets import TargetConfig, targets_from_candidates
+from graspfom.model.targets import TargetConfig, targets_from_valid
 from graspfom.observation import ObjectCloud
 from graspfom.train.dataset import ObjectSample
 
@@ -51,9 +51,9 @@ class ObjectSource:
     surface: np.ndarray
 
 
-#: ``blocked(sub_labels, used, lp_cam, R_cam, depths)`` for the label points ``used`` (rows of ``sub_labels``;
-#: camera-frame ``lp_cam``) and the C candidate rotations / depths: either (U, C) bool scene collisions (the
-#: sample's valid candidates are the rest of the analytically valid ones), or the judged
+#: ``blocked(labels, used, lp_cam, R_cam, depths)`` for the label points ``used`` (indices into the dense
+#: ``labels``; camera-frame ``lp_cam``) and the C candidate rotations / depths: either (U, C) bool scene
+#: collisions (the sample's valid candidates are the rest of the analytically valid ones), or the judged
 #: :class:`~benchmarks.datagen.executable.Executable` candidates.
 Blocker = Callable[[Mapping[str, np.ndarray], np.ndarray, np.ndarray, np.ndarray, np.ndarray],
                    "np.ndarray | Executable"]
@@ -93,6 +93,12 @@ class AssetData:
         were never held (physics-validated labels, where built for the current physics; else none)."""
         return self._get("failed", asset, lambda: _failed_labels(asset, self.labels(asset)))
 
+    def candidates(self, asset: ObjectAsset, drop_failed: bool) -> Candidates:
+        """The object's analytically valid label candidates (:func:`~benchmarks.datagen.executable.analytic_candidates`),
+        without the physically failed ones when ``drop_failed``."""
+        return self._get(f"candidates-{drop_failed}", asset, lambda: analytic_candidates(
+            self.labels(asset), self.failed_labels(asset) if drop_failed else None))
+
     def source(self, asset: ObjectAsset) -> ObjectSource:
         gid = -1 if asset.graspnet_id is None else int(asset.graspnet_id)
         return ObjectSource(asset.name, gid, np.asarray(asset.com, dtype=np.float64), self.labels(asset),
@@ -124,18 +130,6 @@ def failed_label_indices(phys: PhysicalLabels | None, labels: Mapping[str, np.nd
     idx = np.stack([point, va // n_angles, va % n_angles, d], axis=1)
     exact = (dist < 1e-6) & (err[np.arange(len(g)), va] < 1e-8) & (gap[np.arange(len(g)), d] < 1e-6)
     return idx[exact]
-
-
-def failed_matrix(failed: np.ndarray, used: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-    """(U, V·A·D) bool: the failed labels (:meth:`AssetData.failed_labels`) at the sorted label points ``used``;
-    ``shape`` is the labels' (points, V, A, D)."""
-    out = np.zeros((len(used),) + tuple(shape[1:]), dtype=bool)
-    if len(failed) and len(used):
-        rows = np.searchsorted(used, failed[:, 0])
-        hit = (rows < len(used)) & (used[np.minimum(rows, len(used) - 1)] == failed[:, 0])
-        f = failed[hit]
-        out[rows[hit], f[:, 1], f[:, 2], f[:, 3]] = True
-    return out.reshape(len(used), -1)
 
 
 def _candidate_rotations(labels: Mapping[str, np.ndarray], R_cam_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -210,7 +204,7 @@ def object_sample(cloud: ObjectCloud, src: ObjectSource, T_cam_obj: np.ndarray, 
 
     Args:
         cloud: the observed object (camera frame). src: its labels, SDF, surface and centre of mass.
-        T_cam_obj: its pose (object frame) in the camera. blocked_fn: the scene-collision test (:data:`Blocker`).
+        T_cam_obj: its pose (object frame) in the camera. blocked_fn: the scene test (:data:`Blocker`).
     """
     labels = src.labels
     scale = cfg.graspness_scale if cfg.graspness == "global" else None
@@ -223,25 +217,22 @@ def object_sample(cloud: ObjectCloud, src: ObjectSource, T_cam_obj: np.ndarray, 
     positive, pose = np.zeros(n, dtype=bool), np.zeros((n, 7))
     anchors = np.zeros((0, 7))
     if used.size:
-        sub = {k: labels[k][used] for k in ("points", "offsets", "collision", "scores")}
         R, depths = _candidate_rotations(labels, T_cam_obj[:3, :3])
-        c = len(depths)
-        scores = sub["scores"].reshape(len(used), -1).astype(np.float64)
-        judged = blocked_fn(sub, used, lp_cam[used], R, depths)
+        judged = blocked_fn(labels, used, lp_cam[used], R, depths)
         if isinstance(judged, Executable):
-            free, fraction = judged.free, judged.fraction
-        else:
-            free, fraction = ~judged & ~sub["collision"].reshape(len(used), -1) & (scores > 0), None
-        friction = np.where(scores > 0, scores, np.inf)
+            owner, cand, mu, fraction = judged.point, judged.cand, judged.mu, judged.fraction
+        else:  # v1: every analytically valid candidate free of the scene
+            scores = labels["scores"][used].reshape(len(used), -1)
+            valid = (~judged & ~labels["collision"][used].reshape(len(used), -1) & (scores > 0)
+                     & (scores <= TargetConfig().mu_valid))
+            (owner, cand), fraction = np.nonzero(valid), valid.mean(axis=1)
+            mu = scores[owner, cand]
         com = transform_points(T_cam_obj, src.com[None])[0]
-        tgt = targets_from_candidates(lp_cam[used], np.broadcast_to(R, (len(used), c, 3, 3)),
-                                      np.broadcast_to(depths, (len(used), c)), friction, free, com,
-                                      np.zeros((0, 3)), np.zeros(0), model_cfg, valid_fraction=fraction,
-                                      graspness_scale=scale)
+        tgt = targets_from_valid(lp_cam[used], owner, R[cand], depths[cand], mu.astype(np.float64), com,
+                                 np.zeros((0, 3)), np.zeros(0), model_cfg, fraction, graspness_scale=scale)
         row = np.searchsorted(used, nn[near])
         graspness[near], quality[near], affordance[near] = tgt.graspness[row], tgt.quality[row], tgt.affordance[row]
         positive[near], pose[near] = tgt.positive[row], tgt.pose[row]
-        _, cand = np.nonzero(free & (friction <= TargetConfig().mu_valid))
         if cand.size:
             pick = rng.choice(cand.size, min(cfg.anchor_poses, cand.size), replace=False)
             anchors = encode_pose_targets(R[cand[pick]], depths[cand[pick]], model_cfg)

@@ -106,22 +106,49 @@ def targets_from_candidates(
         raise ValueError(f"candidate arrays disagree: points {p.shape}, rotations {R.shape}, depths {d.shape}, "
                          f"friction {mu.shape}; expected (N, 3), (N, C, 3, 3), (N, C), (N, C)")
     valid = np.asarray(collision_free, dtype=bool) & (mu <= cfg.mu_valid)
-    vu, vc = np.nonzero(valid)  # the valid candidates are few: quality and the best one only there
-    q_v = candidate_quality(mu[vu, vc], np.ones(vu.size, dtype=bool), cfg)
-    order = np.lexsort((-(q_v + 1e-6 * d[vu, vc]), vu))  # per point best first, ties → deeper, then lower c
+    vu, vc = np.nonzero(valid)
+    return targets_from_valid(p, vu, R[vu, vc], d[vu, vc], mu[vu, vc], center_of_mass, occ_points, occ_labels,
+                              config, valid.mean(axis=1) if valid_fraction is None else valid_fraction, cfg,
+                              graspness_scale)
+
+
+def targets_from_valid(
+    points: npt.ArrayLike,
+    owner: npt.ArrayLike,
+    rotations: npt.ArrayLike,
+    depths: npt.ArrayLike,
+    friction: npt.ArrayLike,
+    center_of_mass: npt.ArrayLike,
+    occ_points: npt.ArrayLike,
+    occ_labels: npt.ArrayLike,
+    config: ModelConfig,
+    valid_fraction: npt.ArrayLike,
+    target_config: TargetConfig | None = None,
+    graspness_scale: float | None = None,
+) -> PointTargets:
+    """:func:`targets_from_candidates` from the valid candidates alone (a sparse list; equal scores keep their
+    order): ``owner`` (M,) the query point of each, ``rotations`` (M, 3, 3), ``depths`` (M,) [m], ``friction``
+    (M,) μ; ``valid_fraction`` (N,) each point's share of valid candidates."""
+    cfg = target_config if target_config is not None else TargetConfig()
+    p = np.asarray(points, dtype=np.float64)
+    n = len(p)
+    vu = np.asarray(owner, dtype=np.int64)
+    R = np.asarray(rotations, dtype=np.float64).reshape(-1, 3, 3)
+    d = np.asarray(depths, dtype=np.float64).reshape(-1)
+    q_v = candidate_quality(np.asarray(friction, dtype=np.float64), np.ones(vu.size, dtype=bool), cfg)
+    order = np.lexsort((-(q_v + 1e-6 * d), vu))  # per point best first, ties → deeper, then input order
     first = order[np.r_[True, vu[order][1:] != vu[order][:-1]]] if vu.size else order
-    best = np.zeros(n, dtype=np.int64)
-    best[vu[first]] = vc[first]
+    positive = np.zeros(n, dtype=bool)
+    positive[vu[first]] = True
     quality = np.zeros(n)
     quality[vu[first]] = q_v[first]
-    frac = valid.mean(axis=1) if valid_fraction is None else np.asarray(valid_fraction, dtype=np.float64)
+    R_best, d_best = np.tile(np.eye(3), (n, 1, 1)), np.full(n, 0.5 * (config.depth_min + config.depth_max))
+    R_best[vu[first]], d_best[vu[first]] = R[first], d[first]
+    frac = np.asarray(valid_fraction, dtype=np.float64)
     if graspness_scale is not None:
         graspness = np.minimum(frac / graspness_scale, 1.0)
     else:
         graspness = frac / frac.max() if frac.max() > 0 else frac
-    rows = np.arange(n)
-    R_best, d_best = R[rows, best], d[rows, best]
-    positive = valid.any(axis=1)
     pose = np.where(positive[:, None], encode_pose_targets(R_best, d_best, config), 0.0)
     line_point = p + 0.5 * d_best[:, None] * R_best[:, :, 0]
     to_com = np.asarray(center_of_mass, dtype=np.float64) - line_point
