@@ -176,3 +176,19 @@ def test_oracle_ranks_objects_that_others_rest_on_last():
                 assert (np.diff(cand.loaded.astype(int)) >= 0).all()  # every unloaded grasp first
     finally:
         env.close()
+
+
+def test_oracle_ranks_grasps_too_wide_for_the_opening_margin_last():
+    env = gymnasium.make("GraspFoM-Clutter-v0", width=320, height=180)
+    try:
+        env.reset(seed=0, options={"episode": 0})  # 24 of its 41 candidates are wider than 80 mm
+        margin = env.unwrapped.sim_config.width_margin
+        for weight in (0.0, 10.0):
+            policy = make_policy("oracle", {"tight_weight": weight, "load_weight": 0.0}, env=env)
+            policy.reset(np.random.default_rng(0))
+            tight = policy.candidates().grasps.widths + margin > 0.10 + 1e-9
+            assert tight.any() and not tight.all()
+            if weight:
+                assert (np.diff(tight.astype(int)) >= 0).all()  # every roomy grasp first
+    finally:
+        env.close()

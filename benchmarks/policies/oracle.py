@@ -16,7 +16,9 @@ survivors (:class:`OracleConfig` documents the weights):
 - plus ``physical_weight`` · the label's physical success probability (0.5 for analytic labels);
 - minus ``torque_weight`` · the gravity torque about the closing axis in units of the object's weight
   times 1 cm (an off-centre grasp is held against rotation only by the pads' friction);
-- minus ``load_weight`` for an object another object rests on (lifting it lifts both: ``multiple``).
+- minus ``load_weight`` for an object another object rests on (lifting it lifts both: ``multiple``);
+- minus ``tight_weight`` for a grasp too wide for the hand to open by the env's whole width margin;
+- minus ``repeat_weight`` for a grasp near one that failed on the object earlier (below).
 
 Then the best ``reach_checks`` grasps are checked in order as the env would check them before moving
 (:meth:`sim.Simulator.precheck`: the hand's place and the arm's IK at every waypoint); those it would
@@ -41,7 +43,7 @@ import numpy as np
 from assets.types import ObjectAsset
 from benchmarks.policies.approach_filter import MAX_APPROACH_TILT_DEG
 from graspfom.errors import ConfigError
-from graspfom.grasp import GraspGroup, invert_transform, rotation_angle_between, transform_points
+from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup, invert_transform, rotation_angle_between, transform_points
 from graspfom.grasp.annotate import labels_to_grasps
 from graspfom.grasp.approach_check import approach_below_plane, approach_collides
 from graspfom.observation import camera_pose
@@ -84,6 +86,8 @@ class OracleConfig:
         covers the hand's tracking lag on its way in).
     surface_samples: points sampled on each object's surface for the collision test.
     max_grasps: length of the returned list.
+    tight_weight: score penalty of a grasp whose width plus the env's ``width_margin`` exceeds the hand's
+        opening (a 99 mm grasp on a 100 mm hand passes its fingers 0.5 mm from the object on the way in).
     avoid_repeats: never propose again a grasp that failed on its unchanged object (module docstring).
     reach_checks: best grasps checked for reachability (IK) at most; 0 skips the check.
     """
@@ -103,6 +107,7 @@ class OracleConfig:
     table_clearance: float = 0.001
     surface_samples: int = 4000
     max_grasps: int = 50
+    tight_weight: float = 1.0
     avoid_repeats: bool = True
     reach_checks: int = 8
 
@@ -295,7 +300,8 @@ class OraclePolicy:
             units = np.minimum(torque / (asset.mass * GRAVITY * TORQUE_UNIT_ARM), cfg.max_torque_units)
             loaded = bool(supports.get(s.slot))
             rank = (top.scores + cfg.tilt_weight * -top.approaches[:, 2] + cfg.physical_weight * p_phys
-                    - cfg.torque_weight * units - cfg.load_weight * float(loaded) - cfg.repeat_weight * earlier)
+                    - cfg.torque_weight * units - cfg.load_weight * float(loaded) - cfg.repeat_weight * earlier
+                    - cfg.tight_weight * (top.widths + self.sim_config.width_margin > DEFAULT_GRIPPER.max_opening + 1e-9))
             order = np.argsort(-rank, kind="stable")
             top, mu, torque = top[order].with_scores(rank[order]), mu[order], torque[order]
             near = np.concatenate(list(clouds.values()))

@@ -1,28 +1,82 @@
 """Attempts per minute of full sweeps (arm, IK, RGB + depth + mask, strict outcome, offline metrics).
 
     python -m benchmarks.speed.sweep_speed --policies topdown antipodal oracle --episodes 6
+    python -m benchmarks.speed.sweep_speed --policies topdown graspfom --episodes 6 --before-after
 
 For each policy: the same episodes with 1 and with 2 worker processes, wall time including worker
-start-up, and the ratio measured in the same run. Warm caches first (SDFs, labels) so the first
-policy does not pay for them: ``--warmup`` runs one episode of each policy beforehand.
+start-up, and the ratio measured in the same run; ``step share`` is the attempts' own physics, IK and
+rendering (``t_step``) over the workers' wall time (1.0 would mean resets, policy, metrics and start-up
+cost nothing). Warm caches first (SDFs, labels) so the first policy does not pay for them: ``--warmup``
+runs one episode of each policy beforehand.
+
+``--before-after`` measures every policy twice in the same run: *before* with this wave's throughput
+switches off — every scene dropped and settled again (``scene_cache=False``), the numeric and render
+thread pools left at one thread per core in each worker (``OMP/OPENBLAS/MKL/LP_NUM_THREADS`` = cores), and
+GraspFoM's meshes extracted on the dense grid (``mesh_coarse=1``) — and *after* with the defaults.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import tempfile
 import time
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
+from benchmarks.run.local_backend import THREAD_VARS
 from benchmarks.run.sweep import SweepConfig, run_sweep
 
 
-def measure(policy: str, episodes: int, workers: int, metrics: bool, seed: int, env_kwargs: dict) -> tuple[float, int]:
-    cfg = SweepConfig(policy=policy, episodes=episodes, seed=seed, metrics=metrics, env_kwargs=env_kwargs)
-    with tempfile.TemporaryDirectory() as tmp:
+@dataclass(frozen=True)
+class Measured:
+    """One sweep: wall time [s] (worker start-up included), attempts, and the sum of their ``t_step`` [s]."""
+
+    wall_s: float
+    attempts: int
+    step_s: float
+
+    @property
+    def per_min(self) -> float:
+        return 60.0 * self.attempts / self.wall_s
+
+
+@contextmanager
+def _thread_pools(threads: int | None) -> Iterator[None]:
+    """Sets every :data:`THREAD_VARS` to ``threads`` for the workers started inside (None: leave them)."""
+    saved = {v: os.environ.get(v) for v in THREAD_VARS}
+    if threads is not None:
+        os.environ.update({v: str(threads) for v in THREAD_VARS})
+    try:
+        yield
+    finally:
+        for v, value in saved.items():
+            if value is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = value
+
+
+def measure(policy: str, episodes: int, workers: int, metrics: bool, seed: int, env_kwargs: dict,
+            overrides: dict | None = None, threads: int | None = None) -> Measured:
+    cfg = SweepConfig(policy=policy, episodes=episodes, seed=seed, metrics=metrics, env_kwargs=env_kwargs,
+                      policy_overrides=dict(overrides or {}))
+    with tempfile.TemporaryDirectory() as tmp, _thread_pools(threads):
         t0 = time.perf_counter()
         summary = run_sweep(cfg, Path(tmp) / "run", workers=workers, progress=False)
-        return time.perf_counter() - t0, int(summary["attempts"])
+        wall = time.perf_counter() - t0
+        rows = [json.loads(line) for line in (Path(tmp) / "run" / "attempts.jsonl").read_text().splitlines()]
+    return Measured(wall, int(summary["attempts"]), sum(float(r.get("t_step") or 0.0) for r in rows))
+
+
+def _settings(policy: str, before: bool) -> tuple[dict, dict, int | None]:
+    """env kwargs, policy overrides and thread-pool size of the *before* or *after* setting."""
+    if not before:
+        return {}, {}, None
+    return {"scene_cache": False}, ({"mesh_coarse": 1} if policy == "graspfom" else {}), os.cpu_count() or 2
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -32,16 +86,28 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=100)
     p.add_argument("--no-metrics", action="store_true")
     p.add_argument("--warmup", action="store_true")
+    p.add_argument("--before-after", action="store_true", help="measure with this wave's switches off and on")
     args = p.parse_args(argv)
+    metrics = not args.no_metrics
     if args.warmup:
         for policy in args.policies:
-            measure(policy, 1, 1, not args.no_metrics, args.seed, {})
-    print(f"{'policy':<10} {'attempts':>8} {'1 worker /min':>14} {'2 workers /min':>15} {'ratio':>6}")
+            measure(policy, 1, 1, metrics, args.seed, {})
+    settings = ("before", "after") if args.before_after else ("after",)
+    print(f"{'policy':<10} {'setting':<7} {'attempts':>8} {'1 worker /min':>14} {'2 workers /min':>15} {'ratio':>6} "
+          f"{'step share 1w':>14} {'2w':>5}")
     for policy in args.policies:
-        t1, n1 = measure(policy, args.episodes, 1, not args.no_metrics, args.seed, {})
-        t2, n2 = measure(policy, args.episodes, 2, not args.no_metrics, args.seed, {})
-        r1, r2 = 60 * n1 / t1, 60 * n2 / t2
-        print(f"{policy:<10} {n1:>8} {r1:>14.1f} {r2:>15.1f} {r2 / r1:>6.2f}")
+        per_min = {}
+        for name in settings:
+            env_kwargs, overrides, threads = _settings(policy, name == "before")
+            one = measure(policy, args.episodes, 1, metrics, args.seed, env_kwargs, overrides, threads)
+            two = measure(policy, args.episodes, 2, metrics, args.seed, env_kwargs, overrides, threads)
+            per_min[name] = (one.per_min, two.per_min)
+            print(f"{policy:<10} {name:<7} {one.attempts:>8} {one.per_min:>14.1f} {two.per_min:>15.1f} "
+                  f"{two.per_min / one.per_min:>6.2f} {one.step_s / one.wall_s:>14.2f} "
+                  f"{two.step_s / (2 * two.wall_s):>5.2f}")
+        if len(per_min) == 2:
+            (b1, b2), (a1, a2) = per_min["before"], per_min["after"]
+            print(f"{policy:<10} {'after/before':<7} {'':>8} {a1 / b1:>14.2f} {a2 / b2:>15.2f}")
 
 
 if __name__ == "__main__":
