@@ -310,6 +310,17 @@ class Simulator:
             out.setdefault(low, set()).add(high)
         return out
 
+    def touching_slots(self) -> dict[int, set[int]]:
+        """Slot → the other slots in contact with it now (any contact normal)."""
+        d, idx = self.data, self.index
+        out: dict[int, set[int]] = {}
+        for i in range(d.ncon):
+            a, b = int(idx.geom_slot[d.contact.geom1[i]]), int(idx.geom_slot[d.contact.geom2[i]])
+            if a >= 0 and b >= 0 and a != b:
+                out.setdefault(a, set()).add(b)
+                out.setdefault(b, set()).add(a)
+        return out
+
     def object_states(self) -> list[ObjectState]:
         """The state of every slot.
 

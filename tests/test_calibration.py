@@ -159,7 +159,7 @@ def test_a_small_calibration_run_writes_the_per_object_table(tmp_path):
     assert rerun.read_text() == text
 
 
-def test_oracle_ranks_objects_that_others_rest_on_last():
+def test_oracle_ranks_objects_that_others_rest_on_or_touch_last():
     env = gymnasium.make("GraspFoM-Clutter-v0", width=320, height=180)
     try:
         env.reset(seed=0, options={"episode": 3})  # the mustard bottle carries the banana and the cracker box
@@ -174,6 +174,13 @@ def test_oracle_ranks_objects_that_others_rest_on_last():
             if weight:
                 assert cand.loaded.any() and not cand.loaded[0]
                 assert (np.diff(cand.loaded.astype(int)) >= 0).all()  # every unloaded grasp first
+        touches = env.unwrapped.sim.touching_slots()
+        oracle = make_policy("oracle", {"contact_weight": 10.0, "load_weight": 0.0}, env=env)
+        oracle.reset(np.random.default_rng(0))
+        cand = oracle.candidates()
+        slots = cand.grasps.object_ids.astype(int)
+        assert (cand.touching == np.array([len(touches.get(s, ())) for s in slots])).all()
+        assert len(set(cand.touching.tolist())) >= 2 and (np.diff(cand.touching) >= 0).all()  # fewest first
     finally:
         env.close()
 

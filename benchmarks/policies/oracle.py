@@ -16,7 +16,8 @@ survivors (:class:`OracleConfig` documents the weights):
 - plus ``physical_weight`` · the label's physical success probability (0.5 for analytic labels);
 - minus ``torque_weight`` · the gravity torque about the closing axis in units of the object's weight
   times 1 cm (an off-centre grasp is held against rotation only by the pads' friction);
-- minus ``load_weight`` for an object another object rests on (lifting it lifts both: ``multiple``);
+- minus ``load_weight`` for an object another object rests on (lifting it lifts both: ``multiple``), and
+  ``contact_weight`` for each other object it touches (a neighbour drags on it as it rises: ``slipped``);
 - minus ``tight_weight`` for a grasp too wide for the hand to open by the env's whole width margin;
 - minus ``repeat_weight`` for a grasp near one that failed on the object earlier (below).
 
@@ -86,6 +87,7 @@ class OracleConfig:
         covers the hand's tracking lag on its way in).
     surface_samples: points sampled on each object's surface for the collision test.
     max_grasps: length of the returned list.
+    contact_weight: score penalty per other object the grasped one touches.
     tight_weight: score penalty of a grasp whose width plus the env's ``width_margin`` exceeds the hand's
         opening (a 99 mm grasp on a 100 mm hand passes its fingers 0.5 mm from the object on the way in).
     avoid_repeats: never propose again a grasp that failed on its unchanged object (module docstring).
@@ -107,6 +109,7 @@ class OracleConfig:
     table_clearance: float = 0.001
     surface_samples: int = 4000
     max_grasps: int = 50
+    contact_weight: float = 0.5
     tight_weight: float = 1.0
     avoid_repeats: bool = True
     reach_checks: int = 8
@@ -124,7 +127,7 @@ class OracleCandidates:
         grasps: world-frame grasps, best first; ``object_ids`` hold the scene slot.
         mu: the label's friction coefficient. tilt: approach angle from world −z [rad].
         torque: gravity torque about the closing axis through the contact centre [N m].
-        loaded: another object rests on the grasped one.
+        loaded: another object rests on the grasped one. touching: other objects in contact with it.
         reasons: slot + 1 → why an object has no candidate.
     """
 
@@ -133,6 +136,7 @@ class OracleCandidates:
     tilt: np.ndarray
     torque: np.ndarray
     loaded: np.ndarray
+    touching: np.ndarray
     reasons: dict[int, str] = field(default_factory=dict)
 
 
@@ -274,8 +278,8 @@ class OraclePolicy:
         assets = self.env.scene_assets
         data = {s.slot: self._object_data(assets[s.slot]) for s in states}
         clouds = {s.slot: transform_points(s.T_world_obj, data[s.slot][2]) for s in states}
-        supports = sim.supporting_slots()
-        parts: list[tuple[GraspGroup, np.ndarray, np.ndarray, np.ndarray]] = []
+        supports, touches = sim.supporting_slots(), sim.touching_slots()
+        parts: list[tuple[GraspGroup, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         reasons: dict[int, str] = {}
         for s in states:
             grasps, p_phys = data[s.slot][:2]
@@ -298,9 +302,10 @@ class OraclePolicy:
             mu = 1.1 - top.scores  # labels_to_grasps scores a label 1.1 - mu
             torque = gravity_torque(top, com, asset.mass)
             units = np.minimum(torque / (asset.mass * GRAVITY * TORQUE_UNIT_ARM), cfg.max_torque_units)
-            loaded = bool(supports.get(s.slot))
+            loaded, touching = bool(supports.get(s.slot)), len(touches.get(s.slot, ()))
             rank = (top.scores + cfg.tilt_weight * -top.approaches[:, 2] + cfg.physical_weight * p_phys
-                    - cfg.torque_weight * units - cfg.load_weight * float(loaded) - cfg.repeat_weight * earlier
+                    - cfg.torque_weight * units - cfg.load_weight * float(loaded) - cfg.contact_weight * touching
+                    - cfg.repeat_weight * earlier
                     - cfg.tight_weight * (top.widths + self.sim_config.width_margin > DEFAULT_GRIPPER.max_opening + 1e-9))
             order = np.argsort(-rank, kind="stable")
             top, mu, torque = top[order].with_scores(rank[order]), mu[order], torque[order]
@@ -311,18 +316,21 @@ class OraclePolicy:
                 tested = min(len(top), cfg.max_batches * cfg.candidates)
                 reasons[s.slot + 1] = f"the approach of every tested top grasp ({tested}) collides with the scene"
                 continue
-            parts.append((top[free].with_object_ids(s.slot), mu[free], torque[free], np.full(int(free.sum()), loaded)))
+            n = int(free.sum())
+            parts.append((top[free].with_object_ids(s.slot), mu[free], torque[free], np.full(n, loaded),
+                          np.full(n, touching)))
         if not parts:
             empty = np.zeros(0)
-            return OracleCandidates(GraspGroup(), empty, empty, empty, empty.astype(bool),
+            return OracleCandidates(GraspGroup(), empty, empty, empty, empty.astype(bool), empty.astype(int),
                                     reasons=reasons or {0: "no object on the table"})
         grasps = GraspGroup.concatenate([p[0] for p in parts])
-        mu, torque, loaded = (np.concatenate([p[i] for p in parts]) for i in (1, 2, 3))
+        mu, torque, loaded, touching = (np.concatenate([p[i] for p in parts]) for i in (1, 2, 3, 4))
         keep = grasps.nms_indices()[: cfg.max_grasps]
         keep = keep[self._reachable_from(grasps[keep]):]
         grasps = grasps[keep]
         tilt = np.arccos(np.clip(-grasps.approaches[:, 2], -1.0, 1.0))
-        return OracleCandidates(grasps, mu[keep], tilt, torque[keep], loaded[keep].astype(bool), reasons)
+        return OracleCandidates(grasps, mu[keep], tilt, torque[keep], loaded[keep].astype(bool),
+                                touching[keep].astype(int), reasons)
 
     def __call__(self, obs: Mapping[str, np.ndarray]) -> PolicyOutput:
         T_world_cam = camera_pose(obs)
