@@ -90,6 +90,8 @@ class OracleConfig:
     contact_weight: score penalty per other object the grasped one touches.
     tight_weight: score penalty of a grasp whose width plus the env's ``width_margin`` exceeds the hand's
         opening (a 99 mm grasp on a 100 mm hand passes its fingers 0.5 mm from the object on the way in).
+        Both 0: measured paired on the 100-episode pile table, neither raised success (GSR 83.6 % with
+        ``tight_weight=1``, 83.2 % with both, against 84.9 % without).
     avoid_repeats: never propose again a grasp that failed on its unchanged object (module docstring).
     reach_checks: best grasps checked for reachability (IK) at most; 0 skips the check.
     """
@@ -109,8 +111,8 @@ class OracleConfig:
     table_clearance: float = 0.001
     surface_samples: int = 4000
     max_grasps: int = 50
-    contact_weight: float = 0.5
-    tight_weight: float = 1.0
+    contact_weight: float = 0.0
+    tight_weight: float = 0.0
     avoid_repeats: bool = True
     reach_checks: int = 8
 
