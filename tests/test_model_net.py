@@ -87,8 +87,11 @@ def test_updater_off_changes_nothing_but_the_latent_update(views):
     assert torch.equal(e_off.latent_updated, e_off.latent)
     assert not torch.allclose(e_on.latent_updated, e_on.latent)
     obs = [ObjectObservation(v.points, v.normals, np.zeros_like(v.points)) for v in views]
-    g_on = GraspFoMPredictor(on).predict(obs, np.random.default_rng(1))
-    g_off = GraspFoMPredictor(off).predict(obs, np.random.default_rng(1))
+    # Widths read from the observed points only: the grasps do not see the latent update. (The default
+    # width_mode="completed" centres the fingers on the decoded surface, which the update does shape.)
+    observed = {"width_mode": "centred"}
+    g_on = GraspFoMPredictor(on, overrides=observed).predict(obs, np.random.default_rng(1))
+    g_off = GraspFoMPredictor(off, overrides=observed).predict(obs, np.random.default_rng(1))
     assert all(np.array_equal(a.grasps.array, b.grasps.array) for a, b in zip(g_on, g_off))
     terms_off = graspfom_losses(off, AnchoredDiffusion(off.config), batch,
                                 collate_targets([v.targets for v in views], CFG.num_points), torch.Generator())
