@@ -9,6 +9,7 @@ import os
 import socket
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -174,3 +175,22 @@ def test_learning_rate_schedule_and_config_errors(tmp_path):
         TrainConfig(data="d", out="o", preset="gfom-XL")
     with pytest.raises(ConfigError, match="lr_schedule"):
         TrainConfig(data="d", out="o", lr_schedule="step")
+
+
+def test_model_fields_train_one_variant_per_setting(dataset_dir, tmp_path):
+    from graspfom.train.__main__ import build_parser
+    from graspfom.train.config import parse_model_overrides
+
+    assert parse_model_overrides(["K=4", "T_max=40", "updater=off"]) == {"num_anchors": 4, "t_max": 40,
+                                                                          "updater": False}
+    with pytest.raises(ConfigError, match="num_anchors takes a int"):
+        parse_model_overrides(["K=four"])
+    with pytest.raises(ConfigError, match="unknown ModelConfig fields \\['anchors'\\]"):
+        _config(dataset_dir, tmp_path / "x", 2, model={"anchors": 4})
+    args = build_parser().parse_args(["--data", "d", "--out", "o", "--model", "K=4", "--model", "t_max=40"])
+    assert args.model == ["K=4", "t_max=40"]
+    cfg = _config(dataset_dir, tmp_path / "k4", 2, model={"num_anchors": 4})
+    train(cfg)
+    model, _ = load_checkpoint(tmp_path / "k4" / "model.pt")
+    assert model.config.num_anchors == 4 and model.config == replace(TINY, num_anchors=4)
+    assert model.anchors.shape[0] == 4

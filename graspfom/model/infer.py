@@ -176,7 +176,9 @@ class GraspFoMPredictor:
         overrides = dict(overrides or {})
         fixed = sorted(set(overrides) - set(INFERENCE_FIELDS))
         if fixed:
-            raise ValueError(f"{fixed} are fixed by training (use a checkpoint trained with them); "
+            raise ValueError(f"{fixed} are fixed by training: train one checkpoint per setting "
+                             f"(python -m graspfom.train ... --model {fixed[0]}=VALUE) and compare them with "
+                             "graspfom-bench ablate --grid checkpoint=A.pt,B.pt; "
                              f"inference-time fields: {list(INFERENCE_FIELDS)}")
         if overrides:
             config = dataclasses.replace(model.config, **overrides)

@@ -1,6 +1,8 @@
-"""``python -m graspfom.train --data D --out O [--preset gfom-S] [--steps N] ...`` (also under torchrun).
+"""``python -m graspfom.train --data D --out O [--preset gfom-S] [--model K=4] [--steps N] ...`` (also under torchrun).
 
-Every :class:`~graspfom.train.TrainConfig` field is a flag; ``--resume`` continues ``O/checkpoint.pt``.
+Every :class:`~graspfom.train.TrainConfig` field is a flag; ``--model FIELD=VALUE`` (repeatable) sets a
+:class:`~graspfom.model.ModelConfig` field on top of the preset (``K``, ``T_max``, ``N_ref`` or the field
+names); ``--resume`` continues ``O/checkpoint.pt``.
 """
 
 from __future__ import annotations
@@ -9,13 +11,17 @@ import argparse
 from dataclasses import MISSING, fields
 
 from graspfom.model import MODEL_PRESETS
-from graspfom.train.config import LR_SCHEDULES, TrainConfig
+from graspfom.train.config import LR_SCHEDULES, TrainConfig, parse_model_overrides
 from graspfom.train.trainer import train
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m graspfom.train", description=__doc__.split("\n")[0])
     for f in fields(TrainConfig):
+        if f.name == "model":
+            parser.add_argument("--model", dest="model", action="append", default=[], metavar="FIELD=VALUE",
+                                help="a ModelConfig field on top of the preset (repeatable): K=4, T_max=40, ...")
+            continue
         flag = "--" + f.name.replace("_", "-")
         kind = type(f.default) if f.default is not MISSING else str
         kwargs = {"required": True} if f.default is MISSING else {"default": f.default}
@@ -31,6 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = vars(build_parser().parse_args(argv))
     resume = args.pop("resume")
+    args["model"] = parse_model_overrides(args["model"])
     result = train(TrainConfig(**args), resume=resume)
     print(f"finished step {result.step}; model at {result.out / 'model.pt'}", flush=True)
     return 0

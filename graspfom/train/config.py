@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-from typing import Any
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any, Mapping
 
 from graspfom.errors import ConfigError
-from graspfom.model import MODEL_PRESETS
+from graspfom.model import MODEL_PRESETS, ModelConfig
 
 LR_SCHEDULES = ("constant", "cosine")
 
@@ -19,6 +19,8 @@ class TrainConfig:
         data: dataset folder (``python -m benchmarks.datagen --out ...``).
         out: run folder (``checkpoint.pt`` for resuming, ``model.pt`` to ship, ``log.jsonl``).
         preset: a key of :data:`graspfom.model.MODEL_PRESETS`.
+        model: :class:`~graspfom.model.ModelConfig` fields set on top of the preset (``{"num_anchors": 4}``,
+            ``{"t_max": 40}``): one trained model per ablation variant, everything else equal.
         steps: optimiser steps in total (a resumed run continues up to this number).
         batch_size: object samples per step and per process.
         lr: AdamW peak learning rate; weight_decay: AdamW decoupled weight decay.
@@ -37,6 +39,7 @@ class TrainConfig:
     data: str
     out: str
     preset: str = "gfom-S"
+    model: Mapping[str, Any] = field(default_factory=dict)
     steps: int = 1000
     batch_size: int = 8
     lr: float = 1e-4
@@ -57,6 +60,7 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.preset not in MODEL_PRESETS:
             raise ConfigError(f"TrainConfig.preset {self.preset!r} is unknown; available: {sorted(MODEL_PRESETS)}")
+        self.model_config()  # unknown or invalid model fields are named here
         if self.lr_schedule not in LR_SCHEDULES:
             raise ConfigError(f"TrainConfig.lr_schedule must be one of {LR_SCHEDULES}, got {self.lr_schedule!r}")
         for name in ("steps", "batch_size", "val_samples", "anchor_max_targets", "threads"):
@@ -73,7 +77,20 @@ class TrainConfig:
                               f"{self.val_fraction}, {self.min_lr_ratio}")
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        out = asdict(self)
+        out["model"] = dict(self.model)
+        return out
+
+    def model_config(self) -> ModelConfig:
+        """The preset's :class:`~graspfom.model.ModelConfig` with :attr:`model` applied."""
+        known = {f.name for f in fields(ModelConfig)}
+        unknown = sorted(set(self.model) - known)
+        if unknown:
+            raise ConfigError(f"TrainConfig.model has unknown ModelConfig fields {unknown}; known: {sorted(known)}")
+        try:
+            return replace(MODEL_PRESETS[self.preset], **dict(self.model))
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"TrainConfig.model {dict(self.model)} on preset {self.preset!r}: {e}") from e
 
     def learning_rate(self, step: int) -> float:
         """The learning rate of optimiser step ``step`` (0-based)."""
@@ -86,3 +103,28 @@ class TrainConfig:
         span = max(self.steps - self.warmup_steps, 1)
         frac = min(max(step - self.warmup_steps, 0) / span, 1.0)
         return self.lr * (self.min_lr_ratio + (1.0 - self.min_lr_ratio) * 0.5 * (1.0 + math.cos(math.pi * frac)))
+
+
+def parse_model_overrides(items: list[str]) -> dict[str, Any]:
+    """``["num_anchors=4", "K=4", "updater=off"]`` → typed ModelConfig fields (``K``, ``T_max``, ``N_ref`` are
+    the paper's names of ``num_anchors``, ``t_max``, ``num_refine``)."""
+    aliases = {"K": "num_anchors", "T_max": "t_max", "N_ref": "num_refine"}
+    types = {f.name: type(f.default) for f in fields(ModelConfig)}
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        name = aliases.get(key.strip(), key.strip())
+        if not sep or name not in types:
+            raise ConfigError(f"--model {item!r}: expected FIELD=VALUE with a ModelConfig field; known: {sorted(types)}")
+        kind = types[name]
+        try:
+            if kind is bool:
+                if raw.lower() not in ("1", "0", "true", "false", "on", "off", "yes", "no"):
+                    raise ValueError(raw)
+                value: Any = raw.lower() in ("1", "true", "on", "yes")
+            else:
+                value = kind(raw)
+        except ValueError:
+            raise ConfigError(f"--model {item!r}: {name} takes a {kind.__name__}, got {raw!r}") from None
+        out[name] = value
+    return out

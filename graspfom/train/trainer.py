@@ -27,7 +27,6 @@ from torch.nn.parallel import DistributedDataParallel
 
 from graspfom.errors import ConfigError
 from graspfom.model import (
-    MODEL_PRESETS,
     AnchoredDiffusion,
     GraspFoM,
     ObjectBatch,
@@ -168,7 +167,7 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainResult:
         raise ConfigError(f"dataset {cfg.data} has no training samples after holding out val_fraction="
                           f"{cfg.val_fraction} of its views")
     # -- model, anchors, optimiser
-    model_cfg = MODEL_PRESETS[cfg.preset]
+    model_cfg = cfg.model_config()
     start, metrics = 0, {}
     opt_state = None
     if resume and ckpt_path.exists():
