@@ -104,7 +104,8 @@ def cmd_ablate(args: argparse.Namespace) -> int:
     runs = []
     for values in itertools.product(*grid.values()):
         overrides = dict(base, **dict(zip(grid, values)))
-        name = "_".join(f"{k}={v}" for k, v in zip(grid, values)) or "base"
+        name = "_".join(f"{k}={Path(v).parent.name or v if k == 'checkpoint' else v}"
+                        for k, v in zip(grid, values)) or "base"  # checkpoint=runs/K4/model.pt → checkpoint=K4
         out = Path(args.out) / name
         _print_summary(name, _sweep(args, overrides, out))
         runs.append(out)
