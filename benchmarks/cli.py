@@ -26,7 +26,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from benchmarks.overrides import parse_overrides
+from graspfom.overrides import parse_overrides
 
 DEFAULT_ENV = "GraspFoM-Clutter-v0"
 

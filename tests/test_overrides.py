@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import pytest
 
-from benchmarks.overrides import apply_overrides, parse_overrides
+from graspfom.overrides import apply_overrides, parse_overrides
 
 
 @dataclass(frozen=True)

@@ -181,10 +181,10 @@ def test_model_fields_train_one_variant_per_setting(dataset_dir, tmp_path):
     from graspfom.train.__main__ import build_parser
     from graspfom.train.config import parse_model_overrides
 
-    assert parse_model_overrides(["K=4", "T_max=40", "updater=off"]) == {"num_anchors": 4, "t_max": 40,
-                                                                          "updater": False}
-    with pytest.raises(ConfigError, match="num_anchors takes a int"):
-        parse_model_overrides(["K=four"])
+    assert parse_model_overrides(["K=4", "T_max=40", "updater=off"], "gfom-tiny") == {
+        "num_anchors": 4, "t_max": 40, "updater": False}
+    with pytest.raises(ConfigError, match="override K='four': expected int"):
+        parse_model_overrides(["K=four"], "gfom-tiny")
     with pytest.raises(ConfigError, match="unknown ModelConfig fields \\['anchors'\\]"):
         _config(dataset_dir, tmp_path / "x", 2, model={"anchors": 4})
     args = build_parser().parse_args(["--data", "d", "--out", "o", "--model", "K=4", "--model", "t_max=40"])

@@ -39,7 +39,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from benchmarks.overrides import parse_switch
+from graspfom.overrides import parse_switch
 from assets.cache import cache_root
 from assets.types import ObjectAsset
 from benchmarks.datagen.config import LEGACY_VALUES, DatagenConfig

@@ -20,7 +20,7 @@ from typing import Any, Callable, Mapping
 
 import gymnasium as gym
 
-from benchmarks.overrides import apply_overrides
+from graspfom.overrides import apply_overrides
 from graspfom.policy import Policy
 from sim import SimConfig
 
@@ -70,8 +70,8 @@ def _graspfom_policy(overrides: Mapping[str, Any], sim_config: SimConfig | None 
     ``filtered``: an approach filter cuts the list, so the policy returns all of it (unless ``max_grasps`` is
     given).
     """
-    from graspfom.model import ModelConfig
-    from graspfom.policy import MODEL_ALIASES, GraspFoMPolicy, GraspFoMPolicyConfig
+    from graspfom.model import MODEL_ALIASES, ModelConfig
+    from graspfom.policy import GraspFoMPolicy, GraspFoMPolicyConfig
 
     policy_fields = {f.name for f in dataclasses.fields(GraspFoMPolicyConfig)} - {"model"}
     own = {k: v for k, v in overrides.items() if k in policy_fields}

@@ -40,7 +40,7 @@ from typing import Mapping
 
 import numpy as np
 
-from benchmarks.overrides import apply_overrides, parse_switch
+from graspfom.overrides import apply_overrides, parse_switch
 from graspfom.errors import ConfigError
 from graspfom.grasp import GraspGroup
 from graspfom.grasp.approach_check import Obstacles, approach_below_plane, approach_collides, off_table

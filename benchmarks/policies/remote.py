@@ -288,7 +288,7 @@ class RemotePolicy:
 
 def make_remote_policy(name: str, overrides: Mapping[str, Any]) -> RemotePolicy:
     """``remote:HOST:PORT`` plus :class:`RemoteConfig` overrides (``timeout_s=20``) → a connected policy."""
-    from benchmarks.overrides import apply_overrides
+    from graspfom.overrides import apply_overrides
 
     host, port = parse_address(name)
     return RemotePolicy(apply_overrides(RemoteConfig(host=host, port=port), overrides))

@@ -12,6 +12,9 @@ from typing import Any
 from graspfom.errors import ConfigError
 from graspfom.grasp.gripper import DEFAULT_GRIPPER
 
+#: CLI spellings of model fields (the paper's names → ModelConfig fields): ``K=4``, ``T_max=40``, ``N_ref=2``.
+MODEL_ALIASES = {"K": "num_anchors", "T_max": "t_max", "N_ref": "num_refine"}
+
 PRIOR_KINDS = ("builtin", "external")
 WIDTH_MODES = ("completed", "centred", "seed")
 VIEW_TERMS = ("gravity", "camera")

@@ -37,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = vars(build_parser().parse_args(argv))
     resume = args.pop("resume")
-    args["model"] = parse_model_overrides(args["model"])
+    args["model"] = parse_model_overrides(args["model"], args["preset"])
     result = train(TrainConfig(**args), resume=resume)
     print(f"finished step {result.step}; model at {result.out / 'model.pt'}", flush=True)
     return 0

@@ -6,7 +6,8 @@ from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, Mapping
 
 from graspfom.errors import ConfigError
-from graspfom.model import MODEL_PRESETS, ModelConfig
+from graspfom.model import MODEL_ALIASES, MODEL_PRESETS, ModelConfig
+from graspfom.overrides import apply_overrides, parse_overrides
 
 LR_SCHEDULES = ("constant", "cosine")
 
@@ -105,26 +106,10 @@ class TrainConfig:
         return self.lr * (self.min_lr_ratio + (1.0 - self.min_lr_ratio) * 0.5 * (1.0 + math.cos(math.pi * frac)))
 
 
-def parse_model_overrides(items: list[str]) -> dict[str, Any]:
-    """``["num_anchors=4", "K=4", "updater=off"]`` → typed ModelConfig fields (``K``, ``T_max``, ``N_ref`` are
-    the paper's names of ``num_anchors``, ``t_max``, ``num_refine``)."""
-    aliases = {"K": "num_anchors", "T_max": "t_max", "N_ref": "num_refine"}
-    types = {f.name: type(f.default) for f in fields(ModelConfig)}
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, raw = item.partition("=")
-        name = aliases.get(key.strip(), key.strip())
-        if not sep or name not in types:
-            raise ConfigError(f"--model {item!r}: expected FIELD=VALUE with a ModelConfig field; known: {sorted(types)}")
-        kind = types[name]
-        try:
-            if kind is bool:
-                if raw.lower() not in ("1", "0", "true", "false", "on", "off", "yes", "no"):
-                    raise ValueError(raw)
-                value: Any = raw.lower() in ("1", "true", "on", "yes")
-            else:
-                value = kind(raw)
-        except ValueError:
-            raise ConfigError(f"--model {item!r}: {name} takes a {kind.__name__}, got {raw!r}") from None
-        out[name] = value
-    return out
+def parse_model_overrides(items: list[str], preset: str) -> dict[str, Any]:
+    """``["K=4", "t_max=40", "updater=off"]`` → the typed :class:`~graspfom.model.ModelConfig` fields they set
+    on ``preset`` (:data:`~graspfom.model.MODEL_ALIASES` spell the paper's names); raises naming a bad item."""
+    parsed = parse_overrides(items)
+    typed = apply_overrides(MODEL_PRESETS[preset], parsed, aliases=MODEL_ALIASES)
+    names = [MODEL_ALIASES.get(k, k) for k in parsed]
+    return {n: getattr(typed, n) for n in names}
