@@ -15,7 +15,7 @@ whole episode.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import mujoco
 import numpy as np
@@ -296,29 +296,33 @@ class Simulator:
         T = self.object_pose(slot)
         return float((self._col_verts[slot] @ T[:3, :3].T + T[:3, 3])[:, 2].min())
 
+    def _object_contacts(self) -> Iterator[tuple[int, int, int]]:
+        """(slot a, slot b, contact index) of every contact between two different objects now."""
+        d, idx = self.data, self.index
+        for i in range(d.ncon):
+            a, b = int(idx.geom_slot[d.contact.geom1[i]]), int(idx.geom_slot[d.contact.geom2[i]])
+            if a >= 0 and b >= 0 and a != b:
+                yield a, b, i
+
     def supporting_slots(self) -> dict[int, set[int]]:
         """Slot → the slots resting on it now: objects in contact whose contact normal is within 60° of
         vertical, the one with the higher centre of mass resting on the other."""
         d, idx = self.data, self.index
         out: dict[int, set[int]] = {}
-        for i in range(d.ncon):
-            a, b = idx.geom_slot[d.contact.geom1[i]], idx.geom_slot[d.contact.geom2[i]]
-            if a < 0 or b < 0 or a == b or abs(d.contact.frame[i, 2]) < 0.5:
+        for a, b, i in self._object_contacts():
+            if abs(d.contact.frame[i, 2]) < 0.5:
                 continue
             za, zb = d.xipos[idx.obj_body[a], 2], d.xipos[idx.obj_body[b], 2]
-            low, high = (int(a), int(b)) if za < zb else (int(b), int(a))
+            low, high = (a, b) if za < zb else (b, a)
             out.setdefault(low, set()).add(high)
         return out
 
     def touching_slots(self) -> dict[int, set[int]]:
         """Slot → the other slots in contact with it now (any contact normal)."""
-        d, idx = self.data, self.index
         out: dict[int, set[int]] = {}
-        for i in range(d.ncon):
-            a, b = int(idx.geom_slot[d.contact.geom1[i]]), int(idx.geom_slot[d.contact.geom2[i]])
-            if a >= 0 and b >= 0 and a != b:
-                out.setdefault(a, set()).add(b)
-                out.setdefault(b, set()).add(a)
+        for a, b, _ in self._object_contacts():
+            out.setdefault(a, set()).add(b)
+            out.setdefault(b, set()).add(a)
         return out
 
     def object_states(self) -> list[ObjectState]:
