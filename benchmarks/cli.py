@@ -98,14 +98,20 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def variant_name(values: dict[str, str]) -> str:
+    """The run folder of one ablation variant: ``N_ref=2_updater=off``; a checkpoint is named after its
+    folder (``checkpoint=runs/K4/model.pt`` → ``checkpoint=K4``); no override → ``base``."""
+    parts = [f"{k}={Path(v).parent.name or v}" if k == "checkpoint" else f"{k}={v}" for k, v in values.items()]
+    return "_".join(parts) or "base"
+
+
 def cmd_ablate(args: argparse.Namespace) -> int:
     grid = {k: v.split(",") for k, v in parse_overrides(args.grid).items()}
     base = parse_overrides(args.override)
     runs = []
     for values in itertools.product(*grid.values()):
         overrides = dict(base, **dict(zip(grid, values)))
-        name = "_".join(f"{k}={Path(v).parent.name or v if k == 'checkpoint' else v}"
-                        for k, v in zip(grid, values)) or "base"  # checkpoint=runs/K4/model.pt → checkpoint=K4
+        name = variant_name(dict(zip(grid, values)))
         out = Path(args.out) / name
         _print_summary(name, _sweep(args, overrides, out))
         runs.append(out)

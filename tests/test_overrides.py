@@ -33,3 +33,12 @@ def test_errors_name_the_problem():
         apply_overrides(_Cfg(), {"K": "four"})
     with pytest.raises(ValueError, match="expected one of"):
         apply_overrides(_Cfg(), {"use_updater": "maybe"})
+
+
+def test_ablation_variant_folders_are_named_by_their_overrides():
+    from benchmarks.cli import variant_name
+
+    assert variant_name({"N_ref": "2", "updater": "off"}) == "N_ref=2_updater=off"
+    assert variant_name({"checkpoint": "runs/K4/model.pt", "N_ref": "2"}) == "checkpoint=K4_N_ref=2"
+    assert variant_name({"checkpoint": "model.pt"}) == "checkpoint=model.pt"
+    assert variant_name({}) == "base"
