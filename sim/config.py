@@ -21,6 +21,9 @@ from graspfom.validation import check_choice, check_int, check_number
 #: (floating hand): 20 N lifted 86 % (20 slips, the heavy or off-centre grasps: power drill 27 %, sugar box and
 #: mustard bottle 67 %), 70 N lifted 97 % (1 slip).
 PANDA_HAND_FORCE = 70.0
+#: Longest wait at the grasp pose for the hand to arrive before closing [s] (``SimConfig.arrive_timeout``): the
+#: arm's slowest servo pole is kp / kv = 10 /s, so 0.6 s leaves e^-6 of an error at the end of the approach.
+ARRIVE_TIMEOUT = 0.6
 ROBOT_MODES = ("panda", "floating")
 
 
@@ -164,6 +167,9 @@ class SimConfig:
         grip_force: bounded squeeze force of each finger [N] (default: the Panda hand's, :data:`PANDA_HAND_FORCE`).
         width_margin: extra opening beyond the grasp width before the approach [m].
         pregrasp_distance: stand-off along the approach axis before moving in [m].
+        arrive_timeout: longest wait at the grasp pose, after the approach, for the hand to reach it before
+            the fingers close [s] (:data:`ARRIVE_TIMEOUT`, the ``arrive`` stage of :mod:`sim.execute`).
+            0 closes at once, as before wave 2's calibration: the arm's servos were still up to 1 cm short.
         collision_force: normal force [N] of a robot-scene contact, before the fingers close, that voids the attempt.
         ik_pos_tol, ik_rot_tol: IK residual above which a pose is ``unreachable`` [m], [rad].
         noslip_iterations: MuJoCo noslip solver iterations from closing to the end of the hold/shake
@@ -190,6 +196,7 @@ class SimConfig:
     grip_force: float = PANDA_HAND_FORCE
     width_margin: float = 0.02
     pregrasp_distance: float = 0.10
+    arrive_timeout: float = ARRIVE_TIMEOUT
     collision_force: float = 30.0
     ik_pos_tol: float = 0.002
     ik_rot_tol: float = math.radians(1.0)
@@ -218,6 +225,8 @@ class SimConfig:
             check_number("SimConfig", name, getattr(self, name), low=0.0)
         check_number("SimConfig", "grip_force", self.grip_force, 0.0, 200.0, high_inclusive=True)
         check_number("SimConfig", "hold_time", self.hold_time, low=0.0, low_inclusive=True)
+        check_number("SimConfig", "arrive_timeout", self.arrive_timeout, 0.0, 5.0, low_inclusive=True,
+                     high_inclusive=True)
         if self.success_height > self.lift_height:
             raise ConfigError(f"SimConfig.success_height must not exceed lift_height ({self.lift_height}), got "
                               f"{self.success_height!r}")

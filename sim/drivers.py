@@ -5,6 +5,7 @@ Both drivers expose the same operations so the execution stages (``sim.execute``
 - ``plan(targets)``: waypoint references for a list of ``T_world_tcp`` poses and their residuals;
 - ``reference(refs, s)``: the reference at path parameter s ∈ [0, 1] (piecewise linear through refs);
 - ``apply(ref)``: writes the reference to the actuators (arm) or the mocap body (floating);
+- ``tcp_target(ref)``: the tcp pose a reference stands for (forward kinematics for the arm);
 - ``park()``: puts the hand out of the camera's view (teleport; velocities zeroed).
 """
 
@@ -120,6 +121,10 @@ class ArmDriver(HandDriver):
     def apply(self, ref: np.ndarray) -> None:
         self.data.ctrl[self.act] = ref
 
+    def tcp_target(self, ref: np.ndarray) -> np.ndarray:
+        """``T_world_tcp`` (4, 4) the hand reaches when it tracks ``ref`` exactly (forward kinematics)."""
+        return self.ik.fk(ref)
+
     def shake_offset(self, ref: np.ndarray, t: float) -> np.ndarray:
         """Shake: joint 1 ±0.12 rad and joint 7 ±0.4 rad at 2 Hz."""
         out = ref.copy()
@@ -185,6 +190,10 @@ class FloatingDriver(HandDriver):
 
     def apply(self, ref: np.ndarray) -> None:
         self._set_mocap(ref @ self.T_tcp_mount)
+
+    def tcp_target(self, ref: np.ndarray) -> np.ndarray:
+        """``T_world_tcp`` (4, 4) the hand reaches when it tracks ``ref`` exactly (the reference itself)."""
+        return np.asarray(ref, dtype=np.float64)
 
     def shake_offset(self, ref: np.ndarray, t: float) -> np.ndarray:
         """Shake: ±4 cm along world y and ±0.4 rad about the approach axis at 2 Hz."""

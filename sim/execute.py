@@ -9,7 +9,13 @@ Stages (shared by the arm and the floating hand; wall-clock seconds of each land
 2. ``ik``: waypoints (above → pre-grasp → approach line → grasp → lift line) solved offline; the grasp
    rotated 180° about its approach axis is tried when the first does not reach within tolerance.
 3. ``pregrasp``: open to width + margin, move from the park pose via a pose above the pre-grasp.
-4. ``approach``: straight along the approach axis (min-jerk).
+4. ``approach``: straight along the approach axis (min-jerk), then ``arrive``: the reference held at the
+   grasp pose until the hand has reached it (tcp within :data:`ARRIVE_POS_TOL` / :data:`ARRIVE_ROT_TOL`, at
+   most ``SimConfig.arrive_timeout``), as a robot controller waits for "motion finished" before the gripper
+   command. The arm's joint servos trail a moving reference (time constant kv / kp ≈ 0.1 s): closing at
+   once closed the pads while the hand was still up to 1 cm short and moving, so the squeezed object was
+   dragged down into the table and turned between the pads (sugar box, 5 poses × 3 oracle grasps: 8/15
+   held; waiting: 15/15). The residual lands in ``details["arrive_mm"]`` / ``["arrive_deg"]``.
 5. ``close``: squeeze with the bounded grip force.  6. ``lift``: straight up.  7. ``hold``.  8. ``shake``.
 8b. ``tug`` (``SimConfig.tug``): pulls of 1 g × mass on each grasped object, 0.5 s in each of
    :data:`TUG_DIRECTIONS` (GraspDataGen's test), the hand still.
@@ -38,7 +44,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup, check_transform
+from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup, check_transform, rotation_angle_between
 from sim.config import SimConfig
 from sim.drivers import ArmDriver, FloatingDriver
 from sim.index import SceneIndex
@@ -59,6 +65,10 @@ TRANSIT_SPEED = 0.8  # peak: fraction of the Panda's joint speed limits (arm) / 
 APPROACH_SPEED = 0.25  # m/s peak along the approach line
 LIFT_SPEED = 0.4  # m/s peak along the lift line
 CHUNK = 25  # physics steps between stability checks when the reference is constant
+#: The hand counts as arrived at the grasp pose within this tcp position [m] and rotation [rad] error.
+ARRIVE_POS_TOL = 0.0005
+ARRIVE_ROT_TOL = 0.005
+
 RECORD_DT = 0.04
 RECORD_SIZE = (480, 360)
 FLIP = np.diag([-1.0, -1.0, 1.0])  # rotation by π about the TCP z (approach) axis
@@ -152,6 +162,7 @@ class Attempt:
         self.model, self.data, self.drv, self.index, self.cfg = model, data, driver, index, config
         self.view = view
         self.timings: dict[str, float] = {}
+        self.details: dict[str, float] = {}  # measurements of the motion itself (the arrival), merged into the result's
         self.frames: list[np.ndarray] = []
         self.monitor = PhysicsMonitor(model, data)
         self._t_start = time.perf_counter()
@@ -293,10 +304,36 @@ class Attempt:
                            watch_force=True)
             if not self.monitor.ok():
                 return None
+            if name == "approach" and f <= cfg.collision_force:
+                f = self.timed("arrive", self.arrive, appr[-1])
+                if not self.monitor.ok():
+                    return None
             if f > cfg.collision_force:
                 return Verdict(Outcome.COLLISION, f"robot-scene contact force {f:.0f} N during {name}",
                                details={"force": float(f)})
         return None
+
+    def arrive(self, ref: np.ndarray) -> float:
+        """Holds ``ref`` until the tcp is within the arrival tolerances or ``SimConfig.arrive_timeout`` passed;
+        returns the largest robot-scene force seen [N]. The residual goes to :attr:`details`."""
+        drv, cfg = self.drv, self.cfg
+        drv.apply(ref)
+        target = drv.tcp_target(ref)
+        f_max, waited = 0.0, 0.0
+        while True:
+            T = drv.tcp_pose()
+            pos = float(np.linalg.norm(T[:3, 3] - target[:3, 3]))
+            rot = float(rotation_angle_between(T[:3, :3], target[:3, :3]))
+            if (pos <= ARRIVE_POS_TOL and rot <= ARRIVE_ROT_TOL) or waited >= cfg.arrive_timeout - 1e-9:
+                break
+            mujoco.mj_step(self.model, self.data, nstep=CHUNK)
+            waited += CHUNK * self.model.opt.timestep
+            f_max = max(f_max, self.monitor.robot_scene_force(self.index.is_robot_geom))
+            if f_max > cfg.collision_force or not self.monitor.ok():
+                break
+            self._frame()
+        self.details.update(arrive_mm=1e3 * pos, arrive_deg=math.degrees(rot), arrive_s=waited)
+        return f_max
 
     def grip_and_lift(self, grasp: PreparedGrasp, judge: OutcomeJudge) -> Verdict | None:
         """Stages ``close``, ``lift``, ``hold``, ``shake`` and ``tug``: the judge's verdict, or None when the physics
@@ -344,9 +381,10 @@ class Attempt:
         timings (``total`` until now) and the recorded frames."""
         timings = dict(self.timings)
         timings["total"] = time.perf_counter() - self._t_start
+        details = {**self.details, **verdict.details}
         if grasp is None:
-            return AttemptResult(verdict.outcome, verdict.reason, timings=timings, details=verdict.details)
+            return AttemptResult(verdict.outcome, verdict.reason, timings=timings, details=details)
         return AttemptResult(verdict.outcome, verdict.reason, verdict.held_slot, timings,
                              ik_residual=grasp.plan.residual, width_clipped=grasp.width_clipped,
                              grasp_world=grasp.grasp_world, flipped=grasp.flipped, lifted_slots=verdict.lifted_slots,
-                             details=verdict.details, frames=tuple(self.frames))
+                             details=details, frames=tuple(self.frames))

@@ -25,8 +25,8 @@ from sim.objects import ObjectContact
 NOT_PHYSICS = ("camera", "extra_cameras", "depth_noise", "walls", "sleep", "settle_tol")
 #: Module constants of :mod:`sim.execute` that shape an attempt.
 EXECUTE_CONSTANTS = ("APPROACH_WAYPOINTS", "LIFT_WAYPOINTS", "ABOVE_HEIGHT", "ABOVE_POS_TOL", "ABOVE_ROT_TOL",
-                     "CLOSE_TIME", "TRANSIT_SPEED", "APPROACH_SPEED", "LIFT_SPEED", "TUG_DIRECTIONS", "TUG_TIME",
-                     "TUG_ACCEL")
+                     "CLOSE_TIME", "ARRIVE_POS_TOL", "ARRIVE_ROT_TOL", "TRANSIT_SPEED",
+                     "APPROACH_SPEED", "LIFT_SPEED", "TUG_DIRECTIONS", "TUG_TIME", "TUG_ACCEL")
 
 
 def physics_fingerprint(config: SimConfig) -> str:

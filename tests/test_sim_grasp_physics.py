@@ -82,3 +82,24 @@ def test_physics_fingerprint_follows_the_grasp_physics_only():
     assert physics_fingerprint(SimConfig(robot="panda")) != base
     moved = SimConfig(robot="floating").camera.scaled(320, 180)
     assert physics_fingerprint(SimConfig(robot="floating", camera=moved)) == base
+
+
+def test_the_arm_closes_only_once_it_has_arrived_at_the_grasp_pose():
+    # The joint servos trail a moving reference (kv / kp = 0.1 s): at the end of the approach the hand is
+    # still short of the grasp pose. The arrive stage holds the reference until the tcp is within
+    # ARRIVE_POS_TOL; with arrive_timeout 0 the fingers close where the hand happens to be.
+    from sim.execute import ARRIVE_POS_TOL
+
+    box = box_asset((0.05, 0.08, 0.12), mass=0.5)
+    waited = make_sim(box, "panda")
+    r = waited.execute(top_grasp(waited, 0, 0.05, depth=0.03), waited.config.camera.T_world_cam)
+    assert r.outcome is Outcome.SUCCESS, r.reason
+    at_once = make_sim(box, "panda", arrive_timeout=0.0)
+    r0 = at_once.execute(top_grasp(at_once, 0, 0.05, depth=0.03), at_once.config.camera.T_world_cam)
+    print(f"tcp error at the close: waiting {r.details['arrive_mm']:.2f} mm after {r.details['arrive_s']:.2f} s, "
+          f"at once {r0.details['arrive_mm']:.2f} mm")
+    assert r.details["arrive_mm"] <= 1e3 * ARRIVE_POS_TOL and 0.0 < r.details["arrive_s"] <= 0.6
+    assert r0.details["arrive_s"] == 0.0 and r0.details["arrive_mm"] > 3 * 1e3 * ARRIVE_POS_TOL
+    assert "arrive" in r.timings
+    with pytest.raises(Exception, match="arrive_timeout"):
+        SimConfig(arrive_timeout=-1.0)
