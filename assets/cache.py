@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
+import numpy.typing as npt
 
 from graspfom.errors import CacheError
 
@@ -34,6 +35,28 @@ def _canonical(value: Any) -> Any:
     if isinstance(value, float):
         return repr(value)
     return value
+
+
+#: Mantissa bits kept by :func:`quantized` (~9 significant digits; float64 carries 52).
+KEY_MANTISSA_BITS = 30
+
+
+#: Magnitudes below this count as 0 in keys (SI units: a picometre, 1e-12 kg m²): a centre of mass that is 0
+#: by symmetry comes out of a sum as ±1e-18.
+KEY_ZERO = 1e-12
+
+
+def quantized(values: npt.ArrayLike, bits: int = KEY_MANTISSA_BITS) -> np.ndarray:
+    """float64 ``values`` rounded to ``bits`` mantissa bits (magnitudes below :data:`KEY_ZERO` to 0), for keys
+    of computed quantities.
+
+    Mass properties and other sums over a mesh differ in their last bits between numpy builds (summation
+    order, SIMD); rounded to ~9 significant digits they key the same on every machine while any change a
+    physics engine could tell apart (1e-9 relative) still changes the key.
+    """
+    a = np.asarray(values, dtype=np.float64)
+    mantissa, exponent = np.frexp(np.where(np.abs(a) < KEY_ZERO, 0.0, a))
+    return np.ldexp(np.round(mantissa * 2.0**bits) / 2.0**bits, exponent)
 
 
 def cache_key(*parts: bytes | str | Mapping | np.ndarray) -> str:

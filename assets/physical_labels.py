@@ -32,7 +32,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from assets.cache import cache_key, cache_root, load_npz, save_npz
+from assets.cache import cache_key, cache_root, load_npz, quantized, save_npz
 from assets.types import ObjectAsset
 from graspfom.errors import CacheError
 from graspfom.grasp import GraspGroup
@@ -78,9 +78,11 @@ class PhysicalLabels:
 
 def physical_label_key(asset: ObjectAsset, params: Mapping[str, Any], physics: str) -> str:
     """The cache key of ``asset``'s physical labels for the selection ``params`` and physics fingerprint."""
-    hulls = [np.concatenate([p.vertices.ravel(), p.faces.ravel().astype(np.float64)]) for p in asset.collision]
-    return cache_key(PHYSICAL_LABEL_VERSION, asset.visual.vertices, asset.visual.faces, *hulls,
-                     np.array([asset.mass, asset.friction]), asset.com, asset.inertia, dict(params), physics)
+    hulls = [np.concatenate([quantized(p.vertices).ravel(), p.faces.ravel().astype(np.float64)])
+             for p in asset.collision]
+    return cache_key(PHYSICAL_LABEL_VERSION, quantized(asset.visual.vertices), asset.visual.faces, *hulls,
+                     quantized([asset.mass, asset.friction]), quantized(asset.com), quantized(asset.inertia),
+                     dict(params), physics)
 
 
 def _shipped_path(asset: ObjectAsset) -> Path | None:

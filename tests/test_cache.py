@@ -47,3 +47,24 @@ def test_cache_root_honours_env(monkeypatch, tmp_path):
 
     monkeypatch.setenv("GRASPFOM_CACHE", str(tmp_path / "c"))
     assert cache_root() == tmp_path / "c"
+
+
+def test_keys_of_computed_floats_ignore_last_bit_noise_but_not_physical_changes():
+    # Mass properties summed over a mesh differ in their last bits between numpy builds; keys built from
+    # them must not (shipped labels and protocol fingerprints would go stale on another machine).
+    import dataclasses
+
+    from assets.cache import quantized
+    from assets.physical_labels import physical_label_key
+    from sim.primitives import box_asset
+
+    x = np.array([0.1, 1.0 / 3.0, 2.5e-4, -7.25, 0.0])
+    assert np.array_equal(quantized(x), quantized(x * (1 + 4e-16)))
+    assert not np.array_equal(quantized(x[:4]), quantized(x[:4] * (1 + 1e-7)))
+    assert np.all(np.abs(quantized(x) - x) <= 1e-9 * np.abs(x))
+    box = box_asset()
+    key = physical_label_key(box, {"p": 1}, "f" * 64)
+    noisy = dataclasses.replace(box, mass=box.mass * (1 + 2e-16), com=box.com + 1e-19)
+    assert physical_label_key(noisy, {"p": 1}, "f" * 64) == key
+    heavier = dataclasses.replace(box, mass=box.mass * 1.001)
+    assert physical_label_key(heavier, {"p": 1}, "f" * 64) != key
