@@ -273,10 +273,11 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 def cmd_protocol(args: argparse.Namespace) -> int:
     """``protocol list`` prints the named protocols; ``protocol run NAME`` runs one."""
-    from benchmarks.run.protocols import PROTOCOLS, describe, run_protocol
+    from benchmarks.run.protocols import PROTOCOLS, RETIRED, describe, run_protocol
 
     if args.action == "list":
         print("\n".join(describe(p) for p in PROTOCOLS.values()))
+        print("retired: " + ", ".join(RETIRED) if RETIRED else "", end="\n" if RETIRED else "")
         return 0
     if not args.name or not args.policy or not args.out:
         raise ValueError("protocol run needs NAME, --policy and --out")

@@ -1,7 +1,7 @@
 """Named, versioned protocols: the benchmark's published settings, fixed in one place.
 
     graspfom-bench protocol list
-    graspfom-bench protocol run pile-seen-v1 --policy graspfom --out runs/pile-seen/graspfom
+    graspfom-bench protocol run pile-seen-v2 --policy graspfom --out runs/pile-seen/graspfom
 
 A protocol fixes the env, its object split and number of objects, the episodes and seed, the robot and
 the success test (the env's strict default; the tug test is off), and records two fingerprints taken when
@@ -49,40 +49,61 @@ class Protocol:
     metrics: bool = field(default=True)
 
 
-#: Fingerprints at definition (wave 2: the Panda hand's 70 N grip, refined hulls, sleep-free settling).
+#: Fingerprints of the v1 protocols at definition (wave 2: the Panda hand's 70 N grip, refined hulls,
+#: sleep-free settling). Kept so a v1 run folder can be told what it was run with.
 PHYSICS_PANDA_1 = "54357e59d4c62ed7eb4fe7472a237b4c734fc5ea69009e650a3f9a3122b4f3b5"
 YCB_SEEN_1 = "24fddc31ee132705a798087eb75d836d7e9a18a466c435758892e2687e58197e"
 YCB_NOVEL_1 = "e1f5db33228d66f9e20a7735ce70347224451625430c06ccef09b8bdd8ed6f64"
 YCB_ALL_1 = "b84b5e9dbbc5064cd480bfd7cf1d73c142ebe13e85d7b3045884574712b50504"
+#: v2 (wave 2, session 4): the hand waits at the grasp pose until it has arrived before closing
+#: (``SimConfig.arrive_timeout``), and object fingerprints round floats to ~9 digits so that they are the
+#: same on every machine (v1's bit-exact mass properties differed between numpy builds).
+PHYSICS_PANDA_2 = "f5b3ca23beb49caf4be374b2aed4033433ba456b154a3e9f425ffd4bb242b60b"
+YCB_SEEN_2 = "315feb44ef4a040bb9f95b88390c02ecff9a3c9ed387928338a1ef3ef782fa07"
+YCB_NOVEL_2 = "54cc7c1e96f2d0fdb2bd5e719fb888087e49975864782f7cfbfea0d7553265b0"
+YCB_ALL_2 = "56e88e7fa281c5f6e49c5eb75d6c523d13a7af41da41a221ecac6e8d53267131"
 
 
 def _kwargs(object_set: str, **extra: Any) -> dict[str, Any]:
     return {"object_set": object_set, "num_objects": 5, "robot": "panda", "max_consecutive_failures": 2, **extra}
 
 
-#: The published protocols. Never edit an entry: add ``-v2``.
-PROTOCOLS: dict[str, Protocol] = {p.name: p for p in (
-    Protocol("pile-seen-v1", "GraspFoM-Clutter-v0", _kwargs("ycb:seen"), 200, 0,
-             "pile of 5 of the 17 training (seen) YCB objects, Panda arm, strict success, VGN declutter rules",
-             physics=PHYSICS_PANDA_1, objects=YCB_SEEN_1),
-    Protocol("pile-novel-v1", "GraspFoM-Clutter-v0", _kwargs("ycb:novel"), 200, 0,
-             "pile of 5 of the 6 held-out (novel) YCB objects, Panda arm, strict success, VGN declutter rules",
-             physics=PHYSICS_PANDA_1, objects=YCB_NOVEL_1),
-    Protocol("packed-seen-v1", "GraspFoM-Packed-v0", _kwargs("ycb:seen"), 200, 0,
-             "5 seen YCB objects packed upright without overlap, Panda arm, strict success",
-             physics=PHYSICS_PANDA_1, objects=YCB_SEEN_1),
-    Protocol("packed-novel-v1", "GraspFoM-Packed-v0", _kwargs("ycb:novel"), 200, 0,
-             "5 novel YCB objects packed upright without overlap, Panda arm, strict success",
-             physics=PHYSICS_PANDA_1, objects=YCB_NOVEL_1),
-    Protocol("single-v1", "GraspFoM-Single-v0",
-             {"object_set": "ycb", "robot": "panda", "max_consecutive_failures": 2}, 230, 0,
-             "one of the 23 YCB objects in a random stable pose, Panda arm, strict success (2 tries)",
-             physics=PHYSICS_PANDA_1, objects=YCB_ALL_1),
-)}
+def _family(version: int, physics: str, seen: str, novel: str, every: str) -> tuple[Protocol, ...]:
+    v = f"v{version}"
+    return (
+        Protocol(f"pile-seen-{v}", "GraspFoM-Clutter-v0", _kwargs("ycb:seen"), 200, 0,
+                 "pile of 5 of the 17 training (seen) YCB objects, Panda arm, strict success, VGN declutter rules",
+                 physics=physics, objects=seen),
+        Protocol(f"pile-novel-{v}", "GraspFoM-Clutter-v0", _kwargs("ycb:novel"), 200, 0,
+                 "pile of 5 of the 6 held-out (novel) YCB objects, Panda arm, strict success, VGN declutter rules",
+                 physics=physics, objects=novel),
+        Protocol(f"packed-seen-{v}", "GraspFoM-Packed-v0", _kwargs("ycb:seen"), 200, 0,
+                 "5 seen YCB objects packed upright without overlap, Panda arm, strict success",
+                 physics=physics, objects=seen),
+        Protocol(f"packed-novel-{v}", "GraspFoM-Packed-v0", _kwargs("ycb:novel"), 200, 0,
+                 "5 novel YCB objects packed upright without overlap, Panda arm, strict success",
+                 physics=physics, objects=novel),
+        Protocol(f"single-{v}", "GraspFoM-Single-v0",
+                 {"object_set": "ycb", "robot": "panda", "max_consecutive_failures": 2}, 230, 0,
+                 "one of the 23 YCB objects in a random stable pose, Panda arm, strict success (2 tries)",
+                 physics=physics, objects=every),
+    )
+
+
+#: The published protocols. Never edit an entry: add the next version and retire the old one.
+PROTOCOLS: dict[str, Protocol] = {p.name: p for p in _family(2, PHYSICS_PANDA_2, YCB_SEEN_2, YCB_NOVEL_2, YCB_ALL_2)}
+#: Protocols that no longer describe the code: name → why, and what replaced it.
+RETIRED: dict[str, str] = {
+    p.name: (f"retired in wave 2 (the hand now waits to arrive before closing, and the object fingerprints "
+             f"changed); use {p.name[:-3]}-v2")
+    for p in _family(1, PHYSICS_PANDA_1, YCB_SEEN_1, YCB_NOVEL_1, YCB_ALL_1)
+}
 
 
 def protocol(name: str) -> Protocol:
-    """The protocol ``name``; an unknown name lists the defined ones."""
+    """The protocol ``name``; a retired one says what replaced it, an unknown name lists the defined ones."""
+    if name in RETIRED:
+        raise ConfigError(f"protocol {name!r} was {RETIRED[name]}")
     if name not in PROTOCOLS:
         raise ConfigError(f"unknown protocol {name!r}; defined: {sorted(PROTOCOLS)}")
     return PROTOCOLS[name]
@@ -90,7 +111,9 @@ def protocol(name: str) -> Protocol:
 
 def object_fingerprint(object_set: str) -> str:
     """sha256 (hex) of an object set as physics sees it: each object's name, collision hulls, mass, centre of
-    mass, inertia and friction, in name order."""
+    mass, inertia and friction, in name order, floats to ~9 digits (:func:`assets.cache.quantized`: the mass
+    properties computed from a mesh differ in their last bits between numpy builds)."""
+    from assets.cache import quantized
     from envs.objects import resolve_object_set
 
     pool = resolve_object_set(object_set)
@@ -99,11 +122,10 @@ def object_fingerprint(object_set: str) -> str:
         a = pool.get(name)
         h.update(name.encode())
         for part in a.collision:
-            h.update(part.vertices.tobytes())
+            h.update(quantized(part.vertices).tobytes())
             h.update(part.faces.tobytes())
-        for arr in (a.com, a.inertia):
-            h.update(arr.tobytes())
-        h.update(repr((float(a.mass), float(a.friction))).encode())
+        for arr in (a.com, a.inertia, [a.mass, a.friction]):
+            h.update(quantized(arr).tobytes())
     return h.hexdigest()
 
 
