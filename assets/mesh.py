@@ -21,13 +21,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import json
 import warnings
 
 import numpy as np
 import trimesh
 
+from assets.cache import cache_key, cache_root, load_npz, save_npz
 from assets.errors import MeshError
 from assets.types import MeshData
+from graspfom.errors import CacheError
 
 MESH_SUFFIXES: tuple[str, ...] = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 #: Allowed largest extent of an object [m] (design.md: 5 mm .. 40 cm).
@@ -62,13 +65,17 @@ class MeshReport:
     holes_filled: bool
 
 
-def read_trimesh(path: Path, name: str) -> trimesh.Trimesh:
-    """Reads ``path`` into one triangle mesh (scenes are concatenated); raises MeshError naming it."""
-    path = Path(path)
+def _check_file(path: Path, name: str) -> Path:
     if not path.is_file():
         raise MeshError(f"object {name!r}: mesh file {path} does not exist")
     if path.suffix.lower() not in MESH_SUFFIXES:
         raise MeshError(f"object {name!r}: {path} has suffix {path.suffix!r}; readable suffixes: {list(MESH_SUFFIXES)}")
+    return path
+
+
+def read_trimesh(path: Path, name: str) -> trimesh.Trimesh:
+    """Reads ``path`` into one triangle mesh (scenes are concatenated); raises MeshError naming it."""
+    path = _check_file(Path(path), name)
     try:
         loaded = trimesh.load(path, force="mesh", process=False)
     except Exception as e:  # trimesh raises many types for corrupt files
@@ -139,13 +146,35 @@ def check_size(extents: np.ndarray, name: str, path: Path, scale: float) -> None
                     f"allowed [{MIN_EXTENT_M}, {MAX_EXTENT_M}] m. Try {hint}.")
 
 
-def load_mesh(path: Path, name: str, scale: float = 1.0) -> tuple[MeshData, MeshReport]:
+#: Bump when the stored layout of a prepared mesh changes (entries under ``$GRASPFOM_CACHE/meshes``).
+MESH_CACHE_VERSION = "prepared-mesh-v1"
+MESH_KIND = "meshes"
+
+
+def _prepare(raw: trimesh.Trimesh, path: Path, name: str, scale: float) -> tuple[MeshData, dict]:
+    """Scales, repairs and validates ``raw``; returns the mesh and what :func:`load_mesh` reports about it."""
+    raw.apply_scale(float(scale))
+    mesh, info = repair_mesh(raw)
+    if len(mesh.faces) < 4:
+        raise MeshError(f"object {name!r}: {path} has fewer than 4 valid faces after repair "
+                        f"({info['faces_removed']} degenerate/duplicate faces removed); the mesh is unusable")
+    extents = mesh.extents
+    check_size(extents, name, path, scale)
+    facts = {**info, "watertight": bool(mesh.is_watertight), "volume": float(abs(mesh.volume)),
+             "extents": [float(e) for e in extents], "bodies": len(mesh.split(only_watertight=False))}
+    return MeshData(np.asarray(mesh.vertices), np.asarray(mesh.faces)), facts
+
+
+def load_mesh(path: Path, name: str, scale: float = 1.0, cache: bool = True) -> tuple[MeshData, MeshReport]:
     """Reads, scales, repairs and validates one object mesh.
 
     Args:
         path: mesh file (see :data:`MESH_SUFFIXES`).
         name: object name, used in error messages.
         scale: multiplies the file coordinates to give metres (> 0).
+        cache: reuse the prepared mesh stored under ``$GRASPFOM_CACHE/meshes``, keyed by the sha256 of the
+            file's bytes, the scale, :data:`REPAIR_VERSION` and trimesh's version (repair costs ~80 ms
+            per 16k-face scan, paid by every sweep worker for every object it meets; loading it ~2 ms).
 
     Returns:
         (mesh in metres in the file frame, report).
@@ -156,25 +185,34 @@ def load_mesh(path: Path, name: str, scale: float = 1.0) -> tuple[MeshData, Mesh
     """
     if not (np.isfinite(scale) and scale > 0):
         raise ValueError(f"object {name!r}: scale must be a finite number > 0, got {scale!r}")
-    path = Path(path)
-    raw = read_trimesh(path, name)
-    if not np.all(np.isfinite(raw.vertices)):
-        bad = int(np.sum(~np.isfinite(raw.vertices).all(axis=1)))
-        raise MeshError(f"object {name!r}: {path} has {bad} vertices with NaN/inf coordinates; re-export the mesh")
-    raw.apply_scale(float(scale))
-    mesh, info = repair_mesh(raw)
-    if len(mesh.faces) < 4:
-        raise MeshError(f"object {name!r}: {path} has fewer than 4 valid faces after repair "
-                        f"({info['faces_removed']} degenerate/duplicate faces removed); the mesh is unusable")
-    extents = mesh.extents
-    check_size(extents, name, path, scale)
-    message = repair_warning(name, path, info, bool(mesh.is_watertight), len(mesh.split(only_watertight=False)))
+    path = _check_file(Path(path), name)
+    key = entry = None
+    if cache:
+        key = cache_key(MESH_CACHE_VERSION, REPAIR_VERSION, trimesh.__version__, repr(float(scale)), path.read_bytes())
+        try:
+            entry = load_npz(cache_root() / MESH_KIND / f"{key}.npz", key)
+        except CacheError:
+            entry = None
+    if entry is not None:
+        mesh = MeshData(entry["vertices"], entry["faces"])
+        facts = json.loads(str(entry["facts"]))
+    else:
+        raw = read_trimesh(path, name)
+        if not np.all(np.isfinite(raw.vertices)):
+            bad = int(np.sum(~np.isfinite(raw.vertices).all(axis=1)))
+            raise MeshError(f"object {name!r}: {path} has {bad} vertices with NaN/inf coordinates; re-export the mesh")
+        mesh, facts = _prepare(raw, path, name, scale)
+        if key is not None:
+            save_npz(cache_root() / MESH_KIND / f"{key}.npz",
+                     {"vertices": mesh.vertices, "faces": mesh.faces, "facts": np.array(json.dumps(facts))}, key)
+    info = {k: facts[k] for k in ("faces_removed", "fragments_dropped", "holes_filled")}
+    message = repair_warning(name, path, info, facts["watertight"], facts["bodies"])
     if message is not None and str(path) not in _WARNED:
         _WARNED.add(str(path))
         warnings.warn(message, stacklevel=2)
-    report = MeshReport(path=str(path), scale=float(scale), watertight=bool(mesh.is_watertight),
-                        volume=float(abs(mesh.volume)), extents=tuple(float(e) for e in extents), **info)
-    return MeshData(np.asarray(mesh.vertices), np.asarray(mesh.faces)), report
+    report = MeshReport(path=str(path), scale=float(scale), watertight=facts["watertight"], volume=facts["volume"],
+                        extents=tuple(facts["extents"]), **info)
+    return mesh, report
 
 
 def to_trimesh(mesh: MeshData) -> trimesh.Trimesh:

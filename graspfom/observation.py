@@ -7,6 +7,7 @@ metric z-depth (0 = no return), ``mask`` (H,W) int32 (0 = background, k = scene 
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Mapping
 
@@ -72,16 +73,20 @@ class ObjectCloud:
     Attributes:
         label: mask value (scene slot + 1).
         points: (N, 3) camera frame [m].
-        normals: (N, 3) unit, pointing towards the camera.
         colors: (N, 3) uint8 RGB.
         pixels: (N, 2) int (row, col) of each point in the image.
+        normals: (N, 3) unit, pointing towards the camera; estimated on first use (k-NN PCA costs ~10 ms
+            per object, which a policy that never reads them, such as the top-down baseline, does not pay).
     """
 
     label: int
     points: np.ndarray
-    normals: np.ndarray
     colors: np.ndarray
     pixels: np.ndarray
+
+    @functools.cached_property
+    def normals(self) -> np.ndarray:
+        return estimate_normals(self.points)
 
 
 def object_clouds(
@@ -111,8 +116,7 @@ def object_clouds(
                     else np.linspace(0, rows.size - 1, max_points).astype(int))
             rows, cols = rows[pick], cols[pick]
         pts = xyz[rows, cols]
-        clouds.append(ObjectCloud(int(label), pts, estimate_normals(pts), rgb[rows, cols].astype(np.uint8),
-                                  np.stack([rows, cols], axis=1)))
+        clouds.append(ObjectCloud(int(label), pts, rgb[rows, cols].astype(np.uint8), np.stack([rows, cols], axis=1)))
     return clouds
 
 

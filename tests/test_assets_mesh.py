@@ -106,3 +106,38 @@ def test_repairs_open_meshes_and_several_bodies_are_reported_naming_the_object(t
     assert report.watertight
     with pytest.warns(UserWarning, match=r"object 'lid'.*(filled holes|still open)"):
         load_mesh(_write(tmp_path / "lid.stl", open_box), "lid")
+
+
+def test_a_prepared_mesh_is_cached_by_file_bytes_and_scale_and_loads_identically(tmp_path):
+    import warnings
+
+    from assets.cache import cache_root
+    from assets.mesh import MESH_KIND
+
+    path = _write(tmp_path / "a" / "box.stl", trimesh.creation.box(extents=[0.05, 0.04, 0.03]))
+    first, report = load_mesh(path, "box")
+    entries = list((cache_root() / MESH_KIND).glob("*.npz"))
+    assert len(entries) == 1
+    copy = _write(tmp_path / "b" / "same.stl", trimesh.creation.box(extents=[0.05, 0.04, 0.03]))
+    again, report2 = load_mesh(copy, "same")  # same bytes elsewhere: the cached entry, this path in the report
+    assert np.array_equal(again.vertices, first.vertices) and np.array_equal(again.faces, first.faces)
+    assert report2.path == str(copy) and report2.volume == report.volume and report2.extents == report.extents
+    assert len(list((cache_root() / MESH_KIND).glob("*.npz"))) == 1
+    scaled, _ = load_mesh(path, "box", scale=0.5)  # another scale is another entry
+    assert np.allclose(scaled.extents, 0.5 * first.extents) and len(list((cache_root() / MESH_KIND).glob("*.npz"))) == 2
+    uncached, _ = load_mesh(path, "box", cache=False)
+    assert np.array_equal(uncached.vertices, first.vertices)
+    entries[0].write_bytes(b"not an npz")  # a corrupt entry is rebuilt, never trusted
+    rebuilt, _ = load_mesh(path, "box")
+    assert np.array_equal(rebuilt.vertices, first.vertices)
+    pair = trimesh.util.concatenate([trimesh.creation.box(extents=[0.04] * 3),
+                                     trimesh.creation.box(extents=[0.04] * 3).apply_translation([0.1, 0, 0])])
+    pair_path = _write(tmp_path / "pair.stl", pair)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        load_mesh(pair_path, "pair")
+    import assets.mesh as mesh_module
+
+    mesh_module._WARNED.discard(str(pair_path))  # a fresh process: the cached mesh still says what was repaired
+    with pytest.warns(UserWarning, match=r"object 'pair'.*2 separate bodies"):
+        load_mesh(pair_path, "pair")
