@@ -355,8 +355,8 @@ class Attempt:
             self.timed("shake", self.run, top, 1.0, shake=True)
             self.timed("shake", self.run, top, 0.25)
             judge.after_stage("shake")
-        if cfg.tug:
-            self.timed("tug", self.tug, top, judge.grasped)
+        if cfg.tug:  # only what is still in the hand: an object lost at the lift stays where it fell
+            self.timed("tug", self.tug, top, judge.held_now())
             judge.after_stage("tug")
         if not self.monitor.ok():
             return None
@@ -364,7 +364,9 @@ class Attempt:
 
     def tug(self, top: list[np.ndarray], slots: set[int]) -> None:
         """Pulls each object of ``slots`` at its centre of mass along every :data:`TUG_DIRECTIONS` in turn,
-        ``TUG_TIME`` each, with ``TUG_ACCEL`` × its mass, the hand holding ``top``."""
+        ``TUG_TIME`` each, with ``TUG_ACCEL`` × its mass, the hand holding ``top``; nothing when ``slots`` is empty."""
+        if not slots:
+            return
         d = self.data
         for direction in TUG_DIRECTIONS:
             for k in slots:

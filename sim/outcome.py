@@ -141,6 +141,10 @@ class OutcomeJudge:
     def _between(self) -> set[int]:
         return slots_between_fingers(self.data, self.index)
 
+    def held_now(self) -> set[int]:
+        """The grasped slots still between the fingers."""
+        return self.grasped & self._between()
+
     def after_close(self) -> None:
         self.grasped = self._between()
         self.opening_after_close = self.hand.opening()
@@ -159,7 +163,7 @@ class OutcomeJudge:
 
     def mark_hold_start(self) -> None:
         """Remembers where the grasped objects sit in the hand (tcp frame) as the hold begins."""
-        held = self.grasped & self._between()
+        held = self.held_now()
         self._hold_start = {k: self._in_hand(k) for k in held}
         self._hold_start_rot = {k: self._rot_in_hand(k) for k in held}
 

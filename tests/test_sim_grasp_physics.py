@@ -103,3 +103,15 @@ def test_the_arm_closes_only_once_it_has_arrived_at_the_grasp_pose():
     assert "arrive" in r.timings
     with pytest.raises(Exception, match="arrive_timeout"):
         SimConfig(arrive_timeout=-1.0)
+
+
+def test_the_tug_pulls_only_what_is_still_in_the_hand():
+    # 3 N per finger cannot lift 1 kg: the box drops back at the lift. The tug must leave it lying where it
+    # fell (a 1 g pull upward would float it and the tilted ones push it across the table, into a pile).
+    sim = make_sim(HEAVY_BOX, "floating", grip_force=3.0, tug=True)
+    start = sim.object_pose(0)[:3, 3].copy()
+    r = sim.execute(top_grasp(sim, 0, 0.05), sim.config.camera.T_world_cam)
+    assert r.outcome is Outcome.SLIPPED and r.reason == "lost during lift", r.reason
+    moved = np.linalg.norm(sim.object_pose(0)[:2, 3] - start[:2])
+    print(f"box moved {1e3 * moved:.1f} mm across the table")
+    assert moved < 0.01
