@@ -172,12 +172,12 @@ class LocalPool:
                             on_progress()
                     elif wid in busy and kind in ("done", "error"):
                         (seed, ep), _ = busy.pop(wid)
+                        if pending:  # the next episode first: the worker runs while the caller stores the rows
+                            self._assign(wid, pending.popleft(), busy, self.attempt_timeout_s)
                         if kind == "done":
                             yield WorkerReport(seed, ep, rows=payload)
                         else:
                             yield WorkerReport(seed, ep, error=f"episode raised: {payload}")
-                        if pending:
-                            self._assign(wid, pending.popleft(), busy, self.attempt_timeout_s)
                 now = time.monotonic()
                 for w, ((seed, ep), deadline) in list(busy.items()):
                     proc = self._procs[w][0]
