@@ -231,3 +231,15 @@ def test_physical_views_are_written_with_global_graspness(physical):
     pos = [bool(ds[i].positive.any()) for i in range(len(ds))]
     assert any(pos) and all(0.0 <= g <= 1.0 for g in g_max)
     assert len(set(np.round(g_max, 3))) > 1  # not every object normalised to 1 (the v1 rule)
+
+
+def test_two_workers_write_the_same_data_set_as_one(physical, tmp_path):
+    # Every view's samples come from its own seeded streams, so the shards do not depend on who rendered them.
+    root, _ = physical
+    two = generate(PHYSICAL, tmp_path / "two", progress=False, workers=2)
+    one_manifest, two_manifest = (json.loads((r / "manifest.json").read_text()) for r in (root, two))
+    assert two_manifest["complete"] and two_manifest["params_hash"] == one_manifest["params_hash"]
+    assert [(s["views"], s["sha256"]) for s in two_manifest["shards"]] == \
+        [(s["views"], s["sha256"]) for s in one_manifest["shards"]]
+    with pytest.raises(ValueError, match="workers"):
+        generate(PHYSICAL, tmp_path / "bad", progress=False, workers=0)

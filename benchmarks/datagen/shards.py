@@ -8,20 +8,28 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
 from graspfom.errors import ConfigError
 from graspfom.train.dataset import ObjectSample, read_manifest, write_manifest, write_shard
 
+#: Maps the shards to do, ``[(first, stop), ...]``, to ``((first, stop), samples)`` as they finish.
+ShardMap = Callable[[list[tuple[int, int]]], Iterator[tuple[tuple[int, int], list[ObjectSample]]]]
+
 
 def build_dataset(root: Path, params: dict[str, Any], params_hash: str, bounds: list[tuple[int, int]],
                   produce: Callable[[int], list[ObjectSample]], progress: bool = True,
-                  budget_s: float | None = None) -> Path:
+                  budget_s: float | None = None, produce_shards: ShardMap | None = None) -> Path:
     """Writes one shard per ``(first, stop)`` view range with ``produce(view)``'s samples, resuming at the
     first missing shard; the manifest is rewritten after each shard (crash-safe). Ranges without any
     sample are listed under ``empty_views``. After each shard the measured seconds per view are printed;
     with ``budget_s`` no shard is started that would, at the mean shard time so far, end past the budget
-    (the manifest then says ``complete: false`` and a rerun resumes)."""
+    (the manifest then says ``complete: false`` and a rerun resumes).
+
+    ``produce_shards`` (e.g. a process pool) maps the shards still to do to ``((first, stop), samples)`` in
+    any order, instead of calling ``produce`` view by view here; the budget then stops at the first shard
+    that finishes past it (the shards in flight are dropped, a rerun makes them).
+    """
     shards: list[dict[str, Any]] = []
     empty: list[list[int]] = []
     if (root / "manifest.json").exists():
@@ -45,17 +53,24 @@ def build_dataset(root: Path, params: dict[str, Any], params_hash: str, bounds: 
                               "empty_views": sorted(empty)})
 
     t_start, views_done = time.perf_counter(), 0
-    for first, stop in todo:
-        elapsed = time.perf_counter() - t_start
-        if budget_s is not None and views_done and elapsed + elapsed / views_done * (stop - first) > budget_s:
-            print(f"datagen {root.name}: budget of {budget_s:.0f} s reached after {views_done} views; rerun to resume",
-                  flush=True)
-            break
-        samples = []
-        for view in range(first, stop):
-            samples.extend(produce(view))
-            if bar is not None:
-                bar.update(1)
+
+    def sequential(todo: list[tuple[int, int]]) -> Iterator[tuple[tuple[int, int], list[ObjectSample]]]:
+        for first, stop in todo:
+            elapsed = time.perf_counter() - t_start
+            if budget_s is not None and views_done and elapsed + elapsed / views_done * (stop - first) > budget_s:
+                print(f"datagen {root.name}: budget of {budget_s:.0f} s reached after {views_done} views; rerun to "
+                      "resume", flush=True)
+                return
+            samples = []
+            for view in range(first, stop):
+                samples.extend(produce(view))
+                if bar is not None:
+                    bar.update(1)
+            yield (first, stop), samples
+
+    for (first, stop), samples in (produce_shards(todo) if produce_shards is not None else sequential(todo)):
+        if produce_shards is not None and bar is not None:
+            bar.update(stop - first)
         if samples:
             name = f"shard-{first:06d}.npz"
             shards.append({"file": name, "sha256": write_shard(root / name, samples), "views": [first, stop],
@@ -67,6 +82,10 @@ def build_dataset(root: Path, params: dict[str, Any], params_hash: str, bounds: 
         views_done += stop - first
         print(f"datagen {root.name}: views {first}-{stop - 1} done, {(time.perf_counter() - t_start) / views_done:.2f} "
               f"s per view (mean over {views_done} views this run)", flush=True)
+        if produce_shards is not None and budget_s is not None and time.perf_counter() - t_start > budget_s:
+            print(f"datagen {root.name}: budget of {budget_s:.0f} s reached after {views_done} views; rerun to resume",
+                  flush=True)
+            break
     if bar is not None:
         bar.close()
     if not todo:

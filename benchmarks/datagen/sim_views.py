@@ -104,25 +104,75 @@ def view_samples(env: gym.Env, view: int, cfg: DatagenConfig, model_cfg: ModelCo
     return samples
 
 
+class _Producer:
+    """Renders views of one config in this process (its envs are built once and reused)."""
+
+    def __init__(self, cfg: DatagenConfig) -> None:
+        self.cfg, self.model_cfg, self.data = cfg, MODEL_PRESETS[cfg.preset], AssetData(cfg.annotator())
+        self.envs = ViewEnvs(cfg)
+
+    def view(self, view: int) -> list[ObjectSample]:
+        return view_samples(self.envs.env(view_plan(self.cfg, view)), view, self.cfg, self.model_cfg, self.data)
+
+    def shard(self, bounds: tuple[int, int]) -> tuple[tuple[int, int], list[ObjectSample]]:
+        return bounds, [s for v in range(*bounds) for s in self.view(v)]
+
+
+_WORKER: _Producer | None = None
+
+
+def _init_worker(cfg: DatagenConfig) -> None:
+    global _WORKER
+    _WORKER = _Producer(cfg)
+
+
+def _worker_shard(bounds: tuple[int, int]) -> tuple[tuple[int, int], list[ObjectSample]]:
+    assert _WORKER is not None
+    return _WORKER.shard(bounds)
+
+
+def _pool_map(cfg: DatagenConfig, workers: int):
+    """A :data:`benchmarks.datagen.shards.ShardMap` over ``workers`` spawned processes (one thread each)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from benchmarks.run.local_backend import worker_threads
+
+    def run(todo: list[tuple[int, int]]):
+        with worker_threads(1):
+            pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                                       initargs=(cfg,))
+            futures = [pool.submit(_worker_shard, b) for b in todo]
+        try:
+            for f in as_completed(futures):
+                yield f.result()
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+    return run
+
+
 def generate(cfg: DatagenConfig, out: str | Path | None = None, progress: bool = True,
-             budget_s: float | None = None) -> Path:
+             budget_s: float | None = None, workers: int = 1) -> Path:
     """Generates (or completes) the data set in ``out`` (default: the cache); returns the folder.
 
-    ``budget_s``: stop starting shards once the next would end after this many seconds (resumable)."""
+    ``budget_s``: stop starting shards once the next would end after this many seconds (resumable).
+    ``workers`` > 1 renders shards on that many processes; every view's samples depend only on the config
+    and the view index (its own seeded streams), so the data set is the same for any number of workers."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an int >= 1, got {workers!r}")
     root = Path(out) if out is not None else cache_root() / "datasets" / cfg.params_hash()
     params = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(cfg).items()
               if not (k in LEGACY_VALUES and v == LEGACY_VALUES[k])}
-    model_cfg, data = MODEL_PRESETS[cfg.preset], AssetData(cfg.annotator())
-    envs = ViewEnvs(cfg)
-
-    def produce(view: int) -> list[ObjectSample]:
-        return view_samples(envs.env(view_plan(cfg, view)), view, cfg, model_cfg, data)
-
     bounds = [(a, min(a + cfg.views_per_shard, cfg.views)) for a in range(0, cfg.views, cfg.views_per_shard)]
+    if workers > 1:
+        return build_dataset(root, params, cfg.params_hash(), bounds, lambda view: [], progress, budget_s=budget_s,
+                             produce_shards=_pool_map(cfg, workers))
+    producer = _Producer(cfg)
     try:
-        return build_dataset(root, params, cfg.params_hash(), bounds, produce, progress, budget_s=budget_s)
+        return build_dataset(root, params, cfg.params_hash(), bounds, producer.view, progress, budget_s=budget_s)
     finally:
-        envs.close()
+        producer.envs.close()
 
 
 def config_parser(prog: str, description: str) -> argparse.ArgumentParser:
@@ -159,10 +209,12 @@ def config_from_args(args: dict[str, Any]) -> DatagenConfig:
 def main(argv: list[str] | None = None) -> int:
     parser = config_parser("python -m benchmarks.datagen", __doc__.split("\n")[0])
     parser.add_argument("--budget-s", type=float, default=None, help="stop starting shards after this many seconds")
+    parser.add_argument("--workers", type=int, default=1, help="processes rendering shards (same data for any count)")
     parser.add_argument("--no-progress", action="store_true")
     args = vars(parser.parse_args(argv))
+    workers = args.pop("workers")
     cfg = config_from_args(args)
-    root = generate(cfg, args["out"], progress=not args["no_progress"], budget_s=args["budget_s"])
+    root = generate(cfg, args["out"], progress=not args["no_progress"], budget_s=args["budget_s"], workers=workers)
     manifest = read_manifest(root)
     print(f"{root}: {sum(s['samples'] for s in manifest['shards'])} samples in {len(manifest['shards'])} shards"
           f"{'' if manifest['complete'] else ' (incomplete: rerun to resume)'}")
