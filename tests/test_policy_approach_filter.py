@@ -223,3 +223,42 @@ def test_obstacles_give_the_same_counts_whether_grasps_share_origins_or_not():
         brute[i] = inside.sum()
     np.testing.assert_array_equal(counts, brute)
     assert 0 < (counts > 0).mean() < 1
+
+
+def test_a_grasp_sent_on_an_unchanged_scene_goes_last_until_the_scene_changes():
+    # A real closed loop: the filter's top grasp fails without moving anything (the same observation comes
+    # back), so the next list leads with another grasp; once the depth around it changed, it may lead again.
+    from benchmarks.policies.repeats import RepeatConfig, same_grasp
+
+    env = gymnasium.make("GraspFoM-Single-v0", width=320, height=180)
+    obs, _ = env.reset(seed=4)
+    sim = env.unwrapped.sim
+    T = sim.object_pose(0)
+    v = sim.objects[0].visual.vertices @ T[:3, :3].T + T[:3, 3]
+    c, top = (v.max(0) + v.min(0)) / 2, float(v[:, 2].max())
+    R_flip = R_DOWN @ np.diag([1.0, -1.0, -1.0])  # the same jaw grasp turned by 180° about its approach
+    rows = _rows(obs, [(R_DOWN, [c[0], c[1], top], 0.06), (R_flip, [c[0] + 0.005, c[1], top], 0.06),
+                       (R_DOWN, [c[0] + 0.05, c[1], top], 0.06)])
+    filt = ApproachFilter(Fixed(rows), ApproachFilterConfig(max_grasps=3, min_points=10**6, mesh_min_points=10**6),
+                          FLOATING)
+    filt.reset(np.random.default_rng(0))
+    first = filt(obs).grasps
+    assert np.allclose(first.translations, rows.translations)  # nothing sent yet: the inner order
+    second = filt(obs).grasps  # same scene: grasps 0 and 1 are the one that was sent
+    assert np.allclose(second.translations, rows.translations[[2, 0, 1]])
+    assert list(second.scores) == sorted(second.scores, reverse=True)  # still ranked by score
+    third = filt(obs).grasps  # grasp 2 was sent on the same scene too: all repeat one, nothing to prefer
+    assert np.allclose(third.translations, rows.translations)
+    moved = dict(obs, depth=np.where(obs["mask"] > 0, obs["depth"] - 0.03, obs["depth"]).astype(np.float32))
+    assert np.allclose(filt(moved).grasps.translations, rows.translations)  # the object moved: memory cleared
+    filt.reset(np.random.default_rng(0))
+    assert np.allclose(filt(obs).grasps.translations, rows.translations)  # a new episode forgets
+    world = rows.transformed(camera_pose(obs))
+    assert list(same_grasp(world, R_DOWN, np.array([c[0], c[1], top]), 0.02, 30.0)) == [True, True, False]
+    off = ApproachFilter(Fixed(rows), ApproachFilterConfig(max_grasps=3, min_points=10**6, mesh_min_points=10**6,
+                                                           repeat_distance=0.0), FLOATING)
+    off(obs)
+    assert np.allclose(off(obs).grasps.translations, rows.translations)
+    with pytest.raises(ConfigError, match="distance"):
+        RepeatConfig(distance=-1.0)
+    env.close()

@@ -22,7 +22,10 @@ The wrapper, in order:
    with :func:`graspfom.grasp.approach_check.approach_collides`. Mesh points count only inside the hand
    shrunk by ``mesh_tolerance`` (a reconstruction a few millimetres too fat must not veto a tight grasp).
 
-The survivors keep their order. When none survives, the output holds no grasp and ``reasons[0]`` says
+4. **repeats**: a grasp like one sent before, on a scene that has not changed around it (that attempt lifted
+   and moved nothing), goes last (:mod:`benchmarks.policies.repeats`).
+
+The survivors keep their order (but for step 4). When none survives, the output holds no grasp and ``reasons[0]`` says
 how many each test dropped (the env then makes no attempt, as for a policy that proposes nothing).
 
 On the command line (policy overrides): ``approach_filter=off`` evaluates a policy's raw ranking;
@@ -40,6 +43,7 @@ from typing import Mapping
 
 import numpy as np
 
+from benchmarks.policies.repeats import RepeatConfig, RepeatMemory
 from graspfom.overrides import apply_overrides, parse_switch
 from graspfom.errors import ConfigError
 from graspfom.grasp import GraspGroup
@@ -78,6 +82,9 @@ class ApproachFilterConfig:
     min_points: observed points inside the swept hand that make a grasp collide (depth noise tolerance).
     voxel: voxel size of the downsampled scene cloud and mesh points [m].
     stride: pixel stride of the back-projected depth image.
+    repeat_distance, repeat_angle_deg: step 4, a grasp this close [m] and this aligned [deg] to one sent
+        before on a scene that has not changed around it goes last (:mod:`benchmarks.policies.repeats`;
+        ``repeat_distance=0`` turns it off).
     """
 
     reach_weight: float = 1.0
@@ -91,6 +98,8 @@ class ApproachFilterConfig:
     min_points: int = 3
     voxel: float = 0.004
     stride: int = 2
+    repeat_distance: float = 0.02
+    repeat_angle_deg: float = 30.0
 
     def __post_init__(self) -> None:
         for name in ("candidates", "max_grasps", "min_points", "mesh_min_points", "stride"):
@@ -104,6 +113,7 @@ class ApproachFilterConfig:
                      high_inclusive=True)
         if not isinstance(self.meshes, bool):
             raise ConfigError(f"ApproachFilterConfig.meshes must be a bool, got {self.meshes!r}")
+        RepeatConfig(distance=self.repeat_distance, angle_deg=self.repeat_angle_deg)  # validates both
 
 
 class ApproachFilter:
@@ -126,6 +136,8 @@ class ApproachFilter:
         sc = self.sim_config
         self.reach: ReachModel | None = (dataclasses.replace(PANDA_REACH, pregrasp=sc.pregrasp_distance,
                                                              lift=sc.lift_height) if sc.robot == "panda" else None)
+        self.repeats = RepeatMemory(RepeatConfig(distance=self.config.repeat_distance,
+                                                 angle_deg=self.config.repeat_angle_deg))
 
     @property
     def open_margin(self) -> float:
@@ -139,6 +151,7 @@ class ApproachFilter:
 
     def reset(self, rng: np.random.Generator) -> None:
         self.inner.reset(rng)
+        self.repeats.reset()
 
     def rank(self, grasps: GraspGroup, T_world_cam: np.ndarray) -> tuple[GraspGroup, dict[str, int]]:
         """Steps 1–2 of the module docstring: the re-scored, re-ranked grasps that pass the reach, tilt and
@@ -212,9 +225,11 @@ class ApproachFilter:
             mesh_points = mesh_points[voxel_first(mesh_points, cfg.voxel)]
             kept, hits = self.collisions(ranked, Obstacles(cloud), Obstacles(mesh_points))
             dropped.update(hits)
-        timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
         if len(kept):
-            return replace(out, grasps=ranked[kept], timings=timings)
+            grasps, _ = self.repeats.rerank(obs, ranked[kept])
+            timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
+            return replace(out, grasps=grasps, timings=timings)
+        timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
         why = ", ".join(f"{n} {what}" for what, n in dropped.items() if n)
         reasons = dict(out.reasons)
         reasons[0] = f"approach filter: none of the {len(out.grasps)} proposed grasps is executable ({why})"

@@ -1,0 +1,130 @@
+"""Not the same failed grasp twice: a closed-loop rule any robot can apply from its own observations.
+
+The benchmark executes the top grasp of each list. After an attempt that lifted nothing and moved nothing
+where the hand went, the next observation looks the same around that grasp, and a policy without memory
+proposes the same grasp again and fails the same way (the 2-failure declutter rule then ends the episode).
+:class:`RepeatMemory` remembers the grasps a policy sent (world frame) while the depth image around them
+stays unchanged, and moves the grasps near one of them (within ``distance`` and ``angle``, a jaw flipped
+by 180° counting as the same grasp) behind the others, in their order, their scores scaled below the
+others' (so the rows stay ranked by score); nothing is dropped, so a scene that offers nothing else is
+still tried. It reads only the policy's own observations — never the
+simulator — so a real robot could do the same.
+
+"Unchanged around the grasp": of the pixels within ``window`` metres of the remembered grasp centre
+(projected with the camera intrinsics) valid in both images, fewer than ``changed_fraction`` differ by
+more than ``changed_depth``. A success removes the object (the window changes) and clears the memory; a
+push that moved an object clears it too.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+
+from graspfom.grasp import GraspGroup
+from graspfom.observation import camera_pose
+from graspfom.validation import check_number
+
+#: Rotation by π about the approach axis (the grasp frame's x): the same parallel-jaw grasp.
+_FLIP = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class RepeatConfig:
+    """Attributes:
+    distance: grasp centres closer than this [m] to a remembered failed grasp count as the same grasp (0: off).
+    angle_deg: ... and rotations closer than this [deg] (either jaw flip).
+    window: radius around a remembered grasp centre whose depth is compared [m].
+    changed_depth: a pixel changed when its depth moved by more than this [m].
+    changed_fraction: the scene changed around a grasp when more than this share of the window's pixels did.
+    """
+
+    distance: float = 0.02
+    angle_deg: float = 30.0
+    window: float = 0.04
+    changed_depth: float = 0.005
+    changed_fraction: float = 0.2
+
+    def __post_init__(self) -> None:
+        check_number("RepeatConfig", "distance", self.distance, 0.0, 0.2, low_inclusive=True, high_inclusive=True)
+        check_number("RepeatConfig", "angle_deg", self.angle_deg, 0.0, 180.0, high_inclusive=True)
+        check_number("RepeatConfig", "window", self.window, 0.0, 0.5)
+        check_number("RepeatConfig", "changed_depth", self.changed_depth, 0.0, 0.1)
+        check_number("RepeatConfig", "changed_fraction", self.changed_fraction, 0.0, 1.0)
+
+
+def same_grasp(world: GraspGroup, R: np.ndarray, t: np.ndarray, distance: float, angle_deg: float) -> np.ndarray:
+    """(N,) bool: grasps of ``world`` within ``distance`` [m] of centre ``t`` and ``angle_deg`` of rotation ``R``
+    (world frame; the jaw flipped by π about the approach counts as the same)."""
+    near = np.linalg.norm(world.translations - t, axis=1) < distance
+    cos_max = np.cos(np.deg2rad(angle_deg))
+    out = np.zeros(len(world), dtype=bool)
+    for R_ref in (R, R @ _FLIP):
+        rel = np.einsum("nji,jk->nik", world.rotations, R_ref)
+        cos = (np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0
+        out |= cos > cos_max
+    return near & out
+
+
+class RepeatMemory:
+    """The grasps a policy sent on an unchanged scene (module docstring); one per policy, reset per episode."""
+
+    def __init__(self, config: RepeatConfig | None = None) -> None:
+        self.config = config or RepeatConfig()
+        self.reset()
+
+    def reset(self) -> None:
+        self._sent: list[tuple[np.ndarray, np.ndarray]] = []  # (R, t) world frame
+        self._depth: np.ndarray | None = None
+        self._T_world_cam: np.ndarray | None = None
+
+    def _unchanged(self, obs: Mapping[str, np.ndarray], T_world_cam: np.ndarray, t_world: np.ndarray) -> bool:
+        cfg = self.config
+        depth = np.asarray(obs["depth"])
+        if self._depth is None or depth.shape != self._depth.shape or not np.allclose(T_world_cam, self._T_world_cam,
+                                                                                      atol=1e-6):
+            return False
+        K = np.asarray(obs["intrinsics"], dtype=np.float64)
+        p = np.linalg.inv(T_world_cam) @ np.append(t_world, 1.0)
+        if p[2] <= 0:
+            return False
+        u, v = K[0, 0] * p[0] / p[2] + K[0, 2], K[1, 1] * p[1] / p[2] + K[1, 2]
+        r = max(1.0, K[0, 0] * cfg.window / p[2])
+        h, w = depth.shape
+        rows, cols = np.ogrid[:h, :w]
+        window = (rows - v) ** 2 + (cols - u) ** 2 <= r * r
+        old = self._depth
+        valid = window & (depth > 0) & (old > 0) & np.isfinite(depth) & np.isfinite(old)
+        if not valid.any():
+            return False
+        changed = np.abs(depth[valid] - old[valid]) > cfg.changed_depth
+        return float(changed.mean()) <= cfg.changed_fraction
+
+    def rerank(self, obs: Mapping[str, np.ndarray], grasps: GraspGroup) -> tuple[GraspGroup, int]:
+        """``grasps`` (camera frame, best first) with those repeating a remembered failed grasp moved last, and how
+        many were moved; then remembers the new top grasp (the one the benchmark executes) and this depth."""
+        cfg = self.config
+        T_world_cam = camera_pose(obs)
+        self._sent = [(R, t) for R, t in self._sent if self._unchanged(obs, T_world_cam, t)]
+        moved = 0
+        if self._sent and len(grasps) and cfg.distance > 0:
+            world = grasps.transformed(T_world_cam)
+            repeat = np.zeros(len(grasps), dtype=bool)
+            for R, t in self._sent:
+                repeat |= same_grasp(world, R, t, cfg.distance, cfg.angle_deg)
+            moved = int(repeat.sum())
+            if moved and moved < len(grasps):  # scores too, below every other grasp (order kept among them)
+                scores = grasps.scores.copy()
+                floor = scores[~repeat].min()
+                top = max(float(scores[repeat].max()), 1e-12)
+                scores[repeat] = 0.5 * floor * np.clip(scores[repeat], 0.0, None) / top
+                order = np.concatenate([np.nonzero(~repeat)[0], np.nonzero(repeat)[0]])
+                grasps = grasps.with_scores(scores)[order]
+        if len(grasps) and cfg.distance > 0:
+            top = grasps[:1].transformed(T_world_cam)
+            self._sent.append((top.rotations[0].copy(), top.translations[0].copy()))
+        self._depth = np.array(obs["depth"], dtype=np.float32, copy=True)
+        self._T_world_cam = T_world_cam
+        return grasps, moved
