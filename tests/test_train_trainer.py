@@ -194,3 +194,21 @@ def test_model_fields_train_one_variant_per_setting(dataset_dir, tmp_path):
     model, _ = load_checkpoint(tmp_path / "k4" / "model.pt")
     assert model.config.num_anchors == 4 and model.config == replace(TINY, num_anchors=4)
     assert model.anchors.shape[0] == 4
+
+
+def test_warm_start_begins_at_the_init_weights_and_anchors_and_refuses_another_config(dataset_dir, tmp_path):
+    from graspfom.model.checkpoint import CheckpointError
+
+    train(_config(dataset_dir, tmp_path / "base", 2))
+    base, _ = load_checkpoint(tmp_path / "base" / "model.pt")
+    # lr tiny: one step moves the weights by ~1e-12, so the result must sit at the init weights, not at a fresh init
+    train(_config(dataset_dir, tmp_path / "warm", 1, init=str(tmp_path / "base" / "model.pt"), lr=1e-12))
+    warm, _ = load_checkpoint(tmp_path / "warm" / "model.pt")
+    assert torch.equal(warm.anchors, base.anchors)
+    for (name, a), (_, b) in zip(base.state_dict().items(), warm.state_dict().items()):
+        assert torch.allclose(a.float(), b.float(), atol=1e-6), name
+    start = json.loads((tmp_path / "warm" / "log.jsonl").read_text().splitlines()[0])
+    assert start["event"] == "start" and start["init"].endswith("model.pt")
+    with pytest.raises(CheckpointError, match="num_anchors"):
+        train(_config(dataset_dir, tmp_path / "other", 1, init=str(tmp_path / "base" / "model.pt"),
+                      model={"num_anchors": 4}))

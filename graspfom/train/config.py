@@ -35,6 +35,9 @@ class TrainConfig:
         val_samples: held-out samples scored per validation (fixed subset).
         anchor_max_targets: pose targets fed to K-means (random subset when there are more).
         threads: torch intra-op threads per process.
+        init: warm start: a model checkpoint (``model.pt``) whose weights and anchor bank the run starts from
+            (its model config must equal the run's); the optimiser and the schedule start fresh. "" = from
+            scratch (anchors fitted by K-means on this data).
     """
 
     data: str
@@ -57,6 +60,7 @@ class TrainConfig:
     val_samples: int = 64
     anchor_max_targets: int = 20000
     threads: int = 1
+    init: str = ""
 
     def __post_init__(self) -> None:
         if self.preset not in MODEL_PRESETS:

@@ -177,6 +177,9 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainResult:
                               f"{dataset.data_hash!r}")
         model, raw = load_checkpoint(ckpt_path, expected_config=model_cfg)
         start, metrics, opt_state = int(raw["step"]), dict(raw.get("metrics", {})), raw.get("opt")
+    elif cfg.init:
+        torch.manual_seed(cfg.seed)
+        model, _ = load_checkpoint(cfg.init, expected_config=model_cfg)  # a refused config names the fields
     else:
         torch.manual_seed(cfg.seed)
         model = GraspFoM(model_cfg)
@@ -191,7 +194,8 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainResult:
     if info.is_main:
         n_params = sum(p.numel() for p in model.parameters())
         _log(out, {"event": "start", "step": start, "samples_train": len(train_idx), "samples_val": len(val_idx),
-                   "params": n_params, "world_size": info.world_size, "data_hash": dataset.data_hash})
+                   "params": n_params, "world_size": info.world_size, "data_hash": dataset.data_hash,
+                   "init": cfg.init})
     # -- steps
     window: dict[str, list[float]] = {}
     first_batch: list[int] = []
