@@ -136,7 +136,7 @@ def _pool_map(cfg: DatagenConfig, workers: int):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    from benchmarks.run.local_backend import worker_threads
+    from graspfom.runtime import worker_threads
 
     def run(todo: list[tuple[int, int]]):
         with worker_threads(1):

@@ -15,7 +15,6 @@ import sys
 from collections import deque
 import time
 import traceback
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Mapping
 
@@ -23,6 +22,7 @@ import gymnasium as gym
 
 from benchmarks.run.episode import EpisodeRows, MetricsFn, run_episode
 from benchmarks.run.rows import EpisodeKey
+from graspfom.runtime import THREAD_VARS, worker_threads
 from graspfom.policy import Policy
 
 
@@ -68,25 +68,6 @@ def build_worker(spec: WorkerSpec) -> tuple[gym.Env, Policy, MetricsFn | None]:
 
         metrics_fn = make_metrics_fn(env)
     return env, policy, metrics_fn
-
-
-#: The thread pools a worker's libraries start — OpenMP (torch), OpenBLAS, MKL and Mesa's llvmpipe renderer,
-#: each one thread per core by default — sized to ``WorkerSpec.torch_threads`` in every worker unless the
-#: user set them: with a pool per core in each worker, two workers on two cores contend for both.
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "LP_NUM_THREADS")
-
-
-@contextmanager
-def worker_threads(threads: int) -> Iterator[None]:
-    """Sets the unset :data:`THREAD_VARS` to ``threads`` while workers are started (they read them at start)."""
-    added = [v for v in THREAD_VARS if v not in os.environ]
-    for v in added:
-        os.environ[v] = str(threads)
-    try:
-        yield
-    finally:
-        for v in added:
-            os.environ.pop(v, None)
 
 
 def _worker_main(spec: WorkerSpec, tasks: "mp.Queue", results: "mp.Queue", worker_id: int) -> None:

@@ -14,7 +14,8 @@ from types import ModuleType
 from typing import Iterator
 
 from benchmarks.run.episode import EpisodeRows, run_episode
-from benchmarks.run.local_backend import THREAD_VARS, WorkerReport, WorkerSpec, build_worker
+from benchmarks.run.local_backend import WorkerReport, WorkerSpec, build_worker
+from graspfom.runtime import THREAD_VARS
 
 
 def _ray() -> ModuleType:

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-from benchmarks.run.local_backend import THREAD_VARS
+from graspfom.runtime import THREAD_VARS
 from benchmarks.run.sweep import SweepConfig, run_sweep
 
 
