@@ -9,7 +9,6 @@ episode is recorded as failed with the reason; the sweep goes on.
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 import queue
 import sys
 from collections import deque
@@ -22,7 +21,7 @@ import gymnasium as gym
 
 from benchmarks.run.episode import EpisodeRows, MetricsFn, run_episode
 from benchmarks.run.rows import EpisodeKey
-from graspfom.runtime import THREAD_VARS, worker_threads
+from graspfom.runtime import worker_threads
 from graspfom.policy import Policy
 
 
