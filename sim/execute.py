@@ -14,7 +14,7 @@ Stages (shared by the arm and the floating hand; wall-clock seconds of each land
    most ``SimConfig.arrive_timeout``), as a robot controller waits for "motion finished" before the gripper
    command. The arm's joint servos trail a moving reference (time constant kv / kp ≈ 0.1 s): closing at
    once closed the pads while the hand was still up to 1 cm short and moving, so the squeezed object was
-   dragged down into the table and turned between the pads (sugar box, 5 poses × 3 oracle grasps: 8/15
+   dragged down into the table and turned between the pads (sugar box, 5 poses × 3 oracle grasps: 7/15
    held; waiting: 15/15). The residual lands in ``details["arrive_mm"]`` / ``["arrive_deg"]``.
 5. ``close``: squeeze with the bounded grip force.  6. ``lift``: straight up.  7. ``hold``.  8. ``shake``.
 8b. ``tug`` (``SimConfig.tug``): pulls of 1 g × mass on each grasped object, 0.5 s in each of
@@ -162,7 +162,7 @@ class Attempt:
         self.model, self.data, self.drv, self.index, self.cfg = model, data, driver, index, config
         self.view = view
         self.timings: dict[str, float] = {}
-        self.details: dict[str, float] = {}  # measurements of the motion itself (the arrival), merged into the result's
+        self.details: dict[str, float] = {}  # of the motion itself (the arrival); merged into the result
         self.frames: list[np.ndarray] = []
         self.monitor = PhysicsMonitor(model, data)
         self._t_start = time.perf_counter()
