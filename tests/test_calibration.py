@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import graspfom  # noqa: F401
+from assets.mesh import MESH_KIND
 from assets.physical_labels import load_physical_labels
 from benchmarks.calibration.labels import LabelValidation, label_key, physical_labels
 from benchmarks.calibration.run import run_calibration
@@ -41,7 +42,8 @@ def test_shipped_physical_labels_load_without_annotating(tmp_path, monkeypatch):
         assert (labels.tugged <= labels.held).all() and (labels.held <= labels.trials).all()
         tried += int(labels.trials.sum() > 0)
     assert tried >= len(pool.names) - 2  # objects with no grasp from above in any stable pose keep untried ones
-    assert not any(tmp_path.rglob("*.npz"))  # nothing was annotated, validated or cached
+    # nothing was annotated, validated or cached (the prepared meshes of the objects are, by design)
+    assert not [p for p in tmp_path.rglob("*.npz") if p.parent.name != MESH_KIND]
 
 
 def test_stale_shipped_labels_are_not_used(tmp_path, monkeypatch):
