@@ -228,7 +228,7 @@ def test_obstacles_give_the_same_counts_whether_grasps_share_origins_or_not():
 def test_a_grasp_sent_on_an_unchanged_scene_goes_last_until_the_scene_changes():
     # A real closed loop: the filter's top grasp fails without moving anything (the same observation comes
     # back), so the next list leads with another grasp; once the depth around it changed, it may lead again.
-    from benchmarks.policies.repeats import RepeatConfig, same_grasp
+    from benchmarks.policies.repeats import RepeatConfig, near_grasps
 
     env = gymnasium.make("GraspFoM-Single-v0", width=320, height=180)
     obs, _ = env.reset(seed=4)
@@ -254,7 +254,9 @@ def test_a_grasp_sent_on_an_unchanged_scene_goes_last_until_the_scene_changes():
     filt.reset(np.random.default_rng(0))
     assert np.allclose(filt(obs).grasps.translations, rows.translations)  # a new episode forgets
     world = rows.transformed(camera_pose(obs))
-    assert list(same_grasp(world, R_DOWN, np.array([c[0], c[1], top]), 0.02, 30.0)) == [True, True, False]
+    T_sent = np.eye(4)
+    T_sent[:3, :3], T_sent[:3, 3] = R_DOWN, [c[0], c[1], top]
+    assert list(near_grasps(world, T_sent, 0.02, np.deg2rad(30.0))) == [True, True, False]
     off = ApproachFilter(Fixed(rows), ApproachFilterConfig(max_grasps=3, min_points=10**6, mesh_min_points=10**6,
                                                            repeat_distance=0.0), FLOATING)
     off(obs)

@@ -43,6 +43,7 @@ import numpy as np
 
 from assets.types import ObjectAsset
 from benchmarks.policies.approach_filter import MAX_APPROACH_TILT_DEG
+from benchmarks.policies.repeats import near_grasps
 from graspfom.errors import ConfigError
 from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup, invert_transform, rotation_angle_between, transform_points
 from graspfom.grasp.annotate import labels_to_grasps
@@ -157,15 +158,6 @@ def gravity_torque(grasps: GraspGroup, com_world: np.ndarray, mass: float) -> np
 def _same_pose(A: np.ndarray, B: np.ndarray) -> bool:
     return bool(np.linalg.norm(A[:3, 3] - B[:3, 3]) < UNMOVED_POS
                 and rotation_angle_between(A[:3, :3], B[:3, :3]) < UNMOVED_ROT)
-
-
-def near_grasps(grasps: GraspGroup, T_ref: np.ndarray, radius: float, angle: float) -> np.ndarray:
-    """(N,) bool: grasp pose within ``radius`` [m] and ``angle`` [rad] of ``T_ref`` (4, 4), either finger order."""
-    close = np.linalg.norm(grasps.translations - T_ref[:3, 3], axis=1) < radius
-    R_ref = T_ref[:3, :3]
-    flip = R_ref @ np.diag([1.0, -1.0, -1.0])  # the same hand with its fingers swapped
-    ang = np.minimum(rotation_angle_between(grasps.rotations, R_ref), rotation_angle_between(grasps.rotations, flip))
-    return close & (ang < angle)
 
 
 class OraclePolicy:

@@ -23,7 +23,7 @@ from typing import Mapping
 
 import numpy as np
 
-from graspfom.grasp import GraspGroup
+from graspfom.grasp import GraspGroup, rotation_angle_between
 from graspfom.observation import camera_pose
 from graspfom.validation import check_number
 
@@ -55,17 +55,15 @@ class RepeatConfig:
         check_number("RepeatConfig", "changed_fraction", self.changed_fraction, 0.0, 1.0)
 
 
-def same_grasp(world: GraspGroup, R: np.ndarray, t: np.ndarray, distance: float, angle_deg: float) -> np.ndarray:
-    """(N,) bool: grasps of ``world`` within ``distance`` [m] of centre ``t`` and ``angle_deg`` of rotation ``R``
-    (world frame; the jaw flipped by π about the approach counts as the same)."""
-    near = np.linalg.norm(world.translations - t, axis=1) < distance
-    cos_max = np.cos(np.deg2rad(angle_deg))
-    out = np.zeros(len(world), dtype=bool)
-    for R_ref in (R, R @ _FLIP):
-        rel = np.einsum("nji,jk->nik", world.rotations, R_ref)
-        cos = (np.trace(rel, axis1=1, axis2=2) - 1.0) / 2.0
-        out |= cos > cos_max
-    return near & out
+def near_grasps(grasps: GraspGroup, T_ref: np.ndarray, radius: float, angle: float) -> np.ndarray:
+    """(N,) bool: grasp pose within ``radius`` [m] and ``angle`` [rad] of ``T_ref`` (4, 4), either finger order
+    (the jaw flipped by π about the approach is the same parallel-jaw grasp). Shared with the oracle's ban of
+    failed grasps."""
+    close = np.linalg.norm(grasps.translations - T_ref[:3, 3], axis=1) < radius
+    R_ref = T_ref[:3, :3]
+    ang = np.minimum(rotation_angle_between(grasps.rotations, R_ref),
+                     rotation_angle_between(grasps.rotations, R_ref @ _FLIP))
+    return close & (ang < angle)
 
 
 class RepeatMemory:
@@ -76,7 +74,7 @@ class RepeatMemory:
         self.reset()
 
     def reset(self) -> None:
-        self._sent: list[tuple[np.ndarray, np.ndarray]] = []  # (R, t) world frame
+        self._sent: list[np.ndarray] = []  # T_world_grasp (4, 4) of each grasp sent on the unchanged scene
         self._depth: np.ndarray | None = None
         self._T_world_cam: np.ndarray | None = None
 
@@ -107,13 +105,13 @@ class RepeatMemory:
         many were moved; then remembers the new top grasp (the one the benchmark executes) and this depth."""
         cfg = self.config
         T_world_cam = camera_pose(obs)
-        self._sent = [(R, t) for R, t in self._sent if self._unchanged(obs, T_world_cam, t)]
+        self._sent = [T for T in self._sent if self._unchanged(obs, T_world_cam, T[:3, 3])]
         moved = 0
         if self._sent and len(grasps) and cfg.distance > 0:
             world = grasps.transformed(T_world_cam)
             repeat = np.zeros(len(grasps), dtype=bool)
-            for R, t in self._sent:
-                repeat |= same_grasp(world, R, t, cfg.distance, cfg.angle_deg)
+            for T in self._sent:
+                repeat |= near_grasps(world, T, cfg.distance, np.deg2rad(cfg.angle_deg))
             moved = int(repeat.sum())
             if moved and moved < len(grasps):  # scores too, below every other grasp (order kept among them)
                 scores = grasps.scores.copy()
@@ -123,8 +121,7 @@ class RepeatMemory:
                 order = np.concatenate([np.nonzero(~repeat)[0], np.nonzero(repeat)[0]])
                 grasps = grasps.with_scores(scores)[order]
         if len(grasps) and cfg.distance > 0:
-            top = grasps[:1].transformed(T_world_cam)
-            self._sent.append((top.rotations[0].copy(), top.translations[0].copy()))
+            self._sent.append(grasps[:1].transformed(T_world_cam).poses[0].copy())
         self._depth = np.array(obs["depth"], dtype=np.float32, copy=True)
         self._T_world_cam = T_world_cam
         return grasps, moved
