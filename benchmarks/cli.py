@@ -277,7 +277,8 @@ def cmd_protocol(args: argparse.Namespace) -> int:
 
     if args.action == "list":
         print("\n".join(describe(p) for p in PROTOCOLS.values()))
-        print("retired: " + ", ".join(RETIRED) if RETIRED else "", end="\n" if RETIRED else "")
+        if RETIRED:
+            print("retired: " + ", ".join(RETIRED))
         return 0
     if not args.name or not args.policy or not args.out:
         raise ValueError("protocol run needs NAME, --policy and --out")

@@ -54,12 +54,15 @@ def build_dataset(root: Path, params: dict[str, Any], params_hash: str, bounds: 
 
     t_start, views_done = time.perf_counter(), 0
 
+    def stop_for_budget() -> None:
+        print(f"datagen {root.name}: budget of {budget_s:.0f} s reached after {views_done} views; rerun to resume",
+              flush=True)
+
     def sequential(todo: list[tuple[int, int]]) -> Iterator[tuple[tuple[int, int], list[ObjectSample]]]:
         for first, stop in todo:
             elapsed = time.perf_counter() - t_start
             if budget_s is not None and views_done and elapsed + elapsed / views_done * (stop - first) > budget_s:
-                print(f"datagen {root.name}: budget of {budget_s:.0f} s reached after {views_done} views; rerun to "
-                      "resume", flush=True)
+                stop_for_budget()
                 return
             samples = []
             for view in range(first, stop):
@@ -83,8 +86,7 @@ def build_dataset(root: Path, params: dict[str, Any], params_hash: str, bounds: 
         print(f"datagen {root.name}: views {first}-{stop - 1} done, {(time.perf_counter() - t_start) / views_done:.2f} "
               f"s per view (mean over {views_done} views this run)", flush=True)
         if produce_shards is not None and budget_s is not None and time.perf_counter() - t_start > budget_s:
-            print(f"datagen {root.name}: budget of {budget_s:.0f} s reached after {views_done} views; rerun to resume",
-                  flush=True)
+            stop_for_budget()
             break
     if bar is not None:
         bar.close()
