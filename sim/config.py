@@ -169,7 +169,7 @@ class SimConfig:
         pregrasp_distance: stand-off along the approach axis before moving in [m].
         arrive_timeout: longest wait at the grasp pose, after the approach, for the hand to reach it before
             the fingers close [s] (:data:`ARRIVE_TIMEOUT`, the ``arrive`` stage of :mod:`sim.execute`).
-            0 closes at once, as before wave 2's calibration: the arm's servos were still up to 1 cm short.
+            0 closes at once, as every attempt did before the arrival wait: the arm was then up to 1 cm short.
         collision_force: normal force [N] of a robot-scene contact, before the fingers close, that voids the attempt.
         ik_pos_tol, ik_rot_tol: IK residual above which a pose is ``unreachable`` [m], [rad].
         noslip_iterations: MuJoCo noslip solver iterations from closing to the end of the hold/shake
