@@ -3,6 +3,8 @@ neighbour is dropped, a free one kept, the order kept; the predicted meshes catc
 hidden back; the reach model ranks what the arm (real IK) cannot reach below what it can; when nothing
 survives, no grasp is returned and the reason says why."""
 
+import dataclasses
+
 import gymnasium
 import numpy as np
 import pytest
@@ -137,6 +139,29 @@ def test_predicted_meshes_catch_a_hand_through_the_hidden_back_of_a_box():
         env.close()
 
 
+def test_clearance_drops_fingertips_that_would_land_just_above_a_surface():
+    env = gymnasium.make("GraspFoM-Single-v0", objects=["003_cracker_box"], width=320, height=180,
+                         render_width=160, render_height=120)
+    try:
+        obs, _ = env.reset(seed=0)
+        sim = env.unwrapped.sim
+        T = sim.object_pose(0)
+        v = sim.objects[0].visual.vertices @ T[:3, :3].T + T[:3, 3]
+        c = (v.max(0) + v.min(0)) / 2
+        top = float(v[:, 2].max())
+        depth = 0.02
+        # Straight down over the middle of the box's flat top, fingers nearly closed: the fingertips stop
+        # 2 mm above the top face, so no observed point lies inside the swept hand itself.
+        grasps = GraspGroup.from_poses(R_DOWN[None], [[c[0], c[1], top + 0.002 + depth]], [0.01], depths=[depth])
+        grasps = grasps.transformed(invert_transform(obs["T_world_cam"]))
+        config = ApproachFilterConfig(meshes=False, repeat_distance=0.0)
+        assert len(ApproachFilter(Fixed(grasps), config, FLOATING)(obs).grasps) == 1
+        grown = ApproachFilter(Fixed(grasps), dataclasses.replace(config, clearance=0.004), FLOATING)(obs)
+        assert len(grown.grasps) == 0 and "1 collide with the observed scene" in grown.reasons[0]
+    finally:
+        env.close()
+
+
 def test_reach_ranks_an_unreachable_high_score_grasp_below_a_reachable_one(scene):
     obs, c, top = scene
     sim = Simulator([], [], SimConfig())
@@ -196,6 +221,9 @@ def test_approach_filter_overrides_switch_and_set_fields():
     assert make_policy("antipodal", {"approach_filter.voxel": "0.008"}).config.voxel == 0.008
     with pytest.raises(ConfigError, match="ApproachFilterConfig.voxel must be"):
         split_filter_overrides({"approach_filter.voxel": "1.0"})
+    assert split_filter_overrides({"approach_filter.clearance": "0.003"})[1].clearance == 0.003
+    with pytest.raises(ConfigError, match="ApproachFilterConfig.clearance must be"):
+        split_filter_overrides({"approach_filter.clearance": "0.05"})
     with pytest.raises(ConfigError, match="unknown override 'tilt'"):
         split_filter_overrides({"approach_filter.tilt": "40"})
 

@@ -16,7 +16,7 @@ The wrapper, in order:
 2. **table**: the swept hand reaching below the table top (world z = 0) by more than ``table_clearance``
    is dropped (exact plane test, :func:`graspfom.grasp.approach_check.approach_below_plane`).
 3. **scene**: best first, in batches, until ``max_grasps`` survive or ``candidates`` were tested: the
-   swept hand against the observed point cloud of the whole scene (every valid depth pixel,
+   swept hand (grown by ``clearance``) against the observed point cloud of the whole scene (every valid depth pixel,
    voxel-downsampled, the table band left to step 2) and — completion-aware — against surface points of every mesh the policy
    predicted (``PolicyOutput.meshes``, camera frame: the hidden backs and sides the camera cannot see),
    with :func:`graspfom.grasp.approach_check.approach_collides`. Mesh points count only inside the hand
@@ -80,6 +80,8 @@ class ApproachFilterConfig:
     candidates: most grasps collision-tested (best first, in batches of :data:`BATCH`).
     max_grasps: length of the returned list (testing stops once this many survive).
     min_points: observed points inside the swept hand that make a grasp collide (depth noise tolerance).
+    clearance: every box of the swept hand is grown by this much [m] on each side for observed points (the
+        space a finger corner needs beside a surface the depth image samples only every few millimetres).
     voxel: voxel size of the downsampled scene cloud and mesh points [m].
     stride: pixel stride of the back-projected depth image.
     repeat_distance, repeat_angle_deg: step 4, a grasp this close [m] and this aligned [deg] to one sent
@@ -96,6 +98,7 @@ class ApproachFilterConfig:
     candidates: int = 256
     max_grasps: int = 50
     min_points: int = 3
+    clearance: float = 0.0
     voxel: float = 0.004
     stride: int = 2
     repeat_distance: float = 0.02
@@ -109,6 +112,8 @@ class ApproachFilterConfig:
         check_number("ApproachFilterConfig", "voxel", self.voxel, 0.0, 0.05, high_inclusive=True)
         check_number("ApproachFilterConfig", "reach_weight", self.reach_weight, 0.0, 100.0, low_inclusive=True)
         check_number("ApproachFilterConfig", "table_clearance", self.table_clearance, -0.05, 0.05)
+        check_number("ApproachFilterConfig", "clearance", self.clearance, 0.0, 0.02, low_inclusive=True,
+                     high_inclusive=True)
         check_number("ApproachFilterConfig", "mesh_tolerance", self.mesh_tolerance, 0.0, 0.004, low_inclusive=True,
                      high_inclusive=True)
         if not isinstance(self.meshes, bool):
@@ -193,7 +198,8 @@ class ApproachFilter:
                 break
             idx = np.arange(lo, min(lo + BATCH, len(grasps), cfg.candidates))
             batch = grasps[idx]
-            hit = approach_collides(cloud, batch, self.open_margin, self.pregrasp_distance, min_points=cfg.min_points)
+            hit = approach_collides(cloud, batch, self.open_margin, self.pregrasp_distance, min_points=cfg.min_points,
+                                    clearance=cfg.clearance)
             hit_scene += int(hit.sum())
             if len(mesh_points) and (~hit).any():
                 rest = np.nonzero(~hit)[0]
