@@ -2,6 +2,8 @@
 
     graspfom-bench sweep --env GraspFoM-Clutter-v0 --policy topdown --episodes 20 --workers 2 --out runs/td
     graspfom-bench ablate --policy graspfom --grid K=4,8,12 updater=on,off --episodes 50 --out runs/abl
+    graspfom-bench ablate --policy graspfom --protocol pile-seen-v2 --variant N_ref=2 --variant updater=off --out runs/abl
+    graspfom-bench ablation-table runs/abl
     graspfom-bench compare runs/A runs/B
     graspfom-bench report runs/A runs/B --out runs/report
     graspfom-bench eval-graspnet --root /data/graspnet --dump dump/ --camera realsense --split test_seen
@@ -105,19 +107,61 @@ def variant_name(values: dict[str, str]) -> str:
     return "_".join(parts) or "base"
 
 
+def _ablation_variants(args: argparse.Namespace) -> list[dict[str, str]]:
+    """The variants' own overrides: the ``--grid`` product, or the default (no override) then each ``--variant``."""
+    if args.grid and args.variant:
+        raise ValueError("ablate takes --grid (every combination) or --variant (one change at a time), not both")
+    if args.grid:
+        grid = {k: v.split(",") for k, v in parse_overrides(args.grid).items()}
+        return [dict(zip(grid, values)) for values in itertools.product(*grid.values())]
+    if not args.variant:
+        raise ValueError("ablate needs --grid KEY=V1,V2 ... or --variant KEY=VALUE [KEY=VALUE ...] (repeatable)")
+    return [{}] + [parse_overrides(items) for items in args.variant]
+
+
 def cmd_ablate(args: argparse.Namespace) -> int:
-    grid = {k: v.split(",") for k, v in parse_overrides(args.grid).items()}
+    """Paired runs of policy variants: sweeps into ``OUT/<variant>`` (then report.md), or with ``--protocol``
+    the named protocols into ``OUT/<protocol>/<variant>`` (then the ablation table, ``OUT/ablation.md``)."""
     base = parse_overrides(args.override)
+    variants = _ablation_variants(args)
+    if args.protocol:
+        from benchmarks.analysis.ablation import ablation_table, ablation_results
+        from benchmarks.run.protocols import protocol, run_protocol
+
+        clash = [f for f in ("env", "preset", "env_kwarg") if getattr(args, f)]
+        if clash:
+            raise ValueError(f"--protocol fixes the env; drop --{clash[0].replace('_', '-')}")
+        for name in args.protocol:
+            protocol(name)  # an unknown or retired name fails before anything runs
+        for values in variants:
+            for name in args.protocol:
+                out = Path(args.out) / name / variant_name(values)
+                summary = run_protocol(name, args.policy, out, dict(base, **values), episodes=args.episodes,
+                                       workers=args.workers, backend=args.backend, address=args.address,
+                                       attempt_timeout_s=args.attempt_timeout)
+                _print_summary(f"{name}/{out.name}", summary)
+        text = ablation_table(ablation_results(args.out))
+        (Path(args.out) / "ablation.md").write_text(text + "\n")
+        print(text)
+        return 0
+    if args.episodes is None:
+        args.episodes = 10
     runs = []
-    for values in itertools.product(*grid.values()):
-        overrides = dict(base, **dict(zip(grid, values)))
-        name = variant_name(dict(zip(grid, values)))
-        out = Path(args.out) / name
-        _print_summary(name, _sweep(args, overrides, out))
+    for values in variants:
+        out = Path(args.out) / variant_name(values)
+        _print_summary(out.name, _sweep(args, dict(base, **values), out))
         runs.append(out)
     from benchmarks.analysis.report import write_report
 
     print(f"report: {write_report(runs, args.out)}")
+    return 0
+
+
+def cmd_ablation_table(args: argparse.Namespace) -> int:
+    from benchmarks.analysis.ablation import write_ablation_table
+
+    path = write_ablation_table(args.root, args.out)
+    print(path.read_text(), end="")
     return 0
 
 
@@ -305,12 +349,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True)
     p.add_argument("override", nargs="*", metavar="KEY=VALUE", help="policy config overrides")
     p.set_defaults(func=cmd_sweep)
-    p = sub.add_parser("ablate", help="run a grid of policy overrides as paired sweeps")
+    p = sub.add_parser("ablate", help="policy variants as paired runs: a grid of overrides, or one change at a time "
+                                      "against the default on named protocols")
     _add_run_args(p)
-    p.add_argument("--grid", nargs="+", required=True, metavar="KEY=V1,V2")
+    p.set_defaults(episodes=None)  # sweeps: 10; protocols: the protocol's own count
+    p.add_argument("--grid", nargs="+", default=None, metavar="KEY=V1,V2", help="every combination of the values")
+    p.add_argument("--variant", nargs="+", action="append", default=None, metavar="KEY=VALUE",
+                   help="one variant (repeatable); the default (no override) runs first as 'base'")
+    p.add_argument("--protocol", action="append", default=None, metavar="NAME",
+                   help="run each variant on this protocol into OUT/NAME/<variant> (repeatable)")
     p.add_argument("--out", required=True)
-    p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE")
+    p.add_argument("--override", nargs="*", default=[], metavar="KEY=VALUE", help="applied to every variant")
     p.set_defaults(func=cmd_ablate)
+    p = sub.add_parser("ablation-table", help="the ablation table of protocol runs ROOT/<protocol>/<variant> "
+                                              "against ROOT/<protocol>/base, as markdown")
+    p.add_argument("root")
+    p.add_argument("--out", default=None, help="markdown file (default ROOT/ablation.md)")
+    p.set_defaults(func=cmd_ablation_table)
     p = sub.add_parser("compare", help="side-by-side table and paired tests (first run is the reference)")
     p.add_argument("runs", nargs="+")
     p.add_argument("--out", default=None, help="also write compare.md there (default with one run: the run folder)")

@@ -1,10 +1,12 @@
-"""Named protocols: the table matches the code, a changed protocol is refused, short runs are marked."""
+"""Named protocols: the table matches the code, a changed protocol is refused, short runs are marked; ablations
+run on them as paired variants of one policy and are judged by their paired intervals."""
 
 import dataclasses
 import json
 
 import pytest
 
+from benchmarks.analysis.ablation import VariantResult, ablation_results
 from benchmarks.analysis.leaderboard import leaderboard
 from benchmarks.cli import main
 from benchmarks.run.protocols import PROTOCOLS, check_protocol, current_fingerprints, protocol, run_protocol
@@ -38,3 +40,45 @@ def test_a_shortened_run_is_marked_unofficial_on_the_leaderboard(tmp_path, capsy
     assert "pile-novel-v2 (1 of 200 episodes, unofficial)" in table and "| topdown |" in table
     assert main(["protocol", "list"]) == 0 and "single-v2" in capsys.readouterr().out
     assert main(["leaderboard", str(out)]) == 0
+
+
+def test_ablate_runs_the_default_and_each_variant_on_the_protocol_and_tables_them(tmp_path, capsys):
+    root = tmp_path / "abl"
+    args = ["ablate", "--policy", "topdown", "--protocol", "single-v2", "--episodes", "3", "--workers", "1",
+            "--variant", "max_depth=0.001", "--out", str(root)]
+    assert main(args) == 0
+    for variant in ("base", "max_depth=0.001"):
+        stamp = json.loads((root / "single-v2" / variant / "protocol.json").read_text())
+        assert stamp["protocol"] == "single-v2" and stamp["episodes"] == 3 and stamp["official"] is False
+    results = ablation_results(root)
+    assert [(r.protocol, r.variant) for r in results] == [("single-v2", "base"), ("single-v2", "max_depth=0.001")]
+    assert results[0].comparison is None and results[1].comparison["paired_episodes"] == 3
+    table = (root / "ablation.md").read_text()
+    assert "| single-v2 | base | 3 |" in table and "| single-v2 | max_depth=0.001 | 3 |" in table
+    assert "too few paired episodes (3 < 30)" in table and "78.87" not in table  # the paper's rows are GraspFoM's
+    capsys.readouterr()
+    assert main(["ablation-table", str(root), "--out", str(tmp_path / "t.md")]) == 0
+    assert (tmp_path / "t.md").read_text() == table
+    capsys.readouterr()
+    assert main(args[:1] + ["--env", "GraspFoM-Single-v0"] + args[1:]) == 2
+    assert "--protocol fixes the env; drop --env" in capsys.readouterr().err
+    assert main(["ablate", "--policy", "topdown", "--protocol", "pile-seen-v1", "--variant", "max_depth=0.01",
+                 "--out", str(tmp_path / "x")]) == 2
+    assert "pile-seen-v1" in capsys.readouterr().err and not (tmp_path / "x").exists()
+
+
+def _result(first: tuple[float, float], p: float, cleared: tuple[float, float], episodes: int = 200) -> VariantResult:
+    iv = lambda lo, hi: {"estimate": (lo + hi) / 2, "low": lo, "high": hi}  # noqa: E731
+    comparison = {"paired_episodes": episodes, "first_grasp": {"difference": iv(*first), "p_value_mcnemar": p},
+                  "declutter_difference": iv(*cleared)}
+    return VariantResult("pile-seen-v2", "N_ref=2", "graspfom", {}, comparison)
+
+
+def test_a_variant_differs_only_where_its_paired_interval_excludes_zero():
+    # compare_runs gives base − variant: intervals above zero mean the variant is worse.
+    assert _result((-0.02, 0.05), 0.4, (-0.01, 0.03)).verdict == "no difference shown"
+    assert _result((0.01, 0.09), 0.01, (-0.01, 0.03)).verdict == "worse (first grasp)"
+    assert _result((0.01, 0.09), 0.08, (-0.01, 0.03)).verdict == "no difference shown"  # the exact test disagrees
+    assert _result((-0.09, -0.01), 0.003, (-0.06, -0.02)).verdict == "better (first grasp), better (cleared)"
+    assert _result((-0.9, -0.5), 0.001, (-0.9, -0.5), episodes=3).verdict.startswith("too few paired episodes (3")
+    assert VariantResult("pile-seen-v2", "base", "graspfom", {}, None).verdict == "default"
