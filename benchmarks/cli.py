@@ -425,7 +425,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    # argparse gives a command's KEY=VALUE positionals only the first run of them (``protocol run NAME --out X
+    # K=V`` would leave K=V over): the rest are that command's overrides too.
+    if extra and isinstance(getattr(args, "override", None), list) and all(
+            "=" in e and not e.startswith("-") for e in extra):
+        args.override = [*args.override, *extra]
+    elif extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         return args.func(args)
     except (ValueError, FileNotFoundError) as e:

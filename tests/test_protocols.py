@@ -82,3 +82,12 @@ def test_a_variant_differs_only_where_its_paired_interval_excludes_zero():
     assert _result((-0.09, -0.01), 0.003, (-0.06, -0.02)).verdict == "better (first grasp), better (cleared)"
     assert _result((-0.9, -0.5), 0.001, (-0.9, -0.5), episodes=3).verdict.startswith("too few paired episodes (3")
     assert VariantResult("pile-seen-v2", "base", "graspfom", {}, None).verdict == "default"
+
+
+def test_protocol_run_takes_overrides_after_its_options(tmp_path):
+    out = tmp_path / "run"
+    assert main(["protocol", "run", "single-v2", "--policy", "topdown", "--out", str(out), "--episodes", "1",
+                 "--workers", "1", "max_depth=0.03"]) == 0
+    assert json.loads((out / "config.json").read_text())["config"]["policy_overrides"] == {"max_depth": "0.03"}
+    with pytest.raises(SystemExit):
+        main(["protocol", "run", "single-v2", "--policy", "topdown", "--out", str(out), "--bogus"])
