@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from benchmarks.analysis.ablation import VariantResult, ablation_results
+from benchmarks.analysis.ablation import VariantResult, ablation_results, paper_value
 from benchmarks.analysis.leaderboard import leaderboard
 from benchmarks.cli import main
 from benchmarks.run.protocols import PROTOCOLS, check_protocol, current_fingerprints, protocol, run_protocol
@@ -82,6 +82,8 @@ def test_a_variant_differs_only_where_its_paired_interval_excludes_zero():
     assert _result((-0.09, -0.01), 0.003, (-0.06, -0.02)).verdict == "better (first grasp), better (cleared)"
     assert _result((-0.9, -0.5), 0.001, (-0.9, -0.5), episodes=3).verdict.startswith("too few paired episodes (3")
     assert VariantResult("pile-seen-v2", "base", "graspfom", {}, None).verdict == "default"
+    assert paper_value("N_ref=2") == paper_value("checkpoint=N_ref=2") == "AP 73.20 / 65.50 / 45.10"
+    assert paper_value("checkpoint=mine") == "–"
 
 
 def test_protocol_run_takes_overrides_after_its_options(tmp_path):

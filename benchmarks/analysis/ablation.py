@@ -32,7 +32,8 @@ MIN_PAIRED = 30
 ALPHA = 0.05
 
 #: The paper's ablation table (seen / similar / novel GraspNet-1B AP; for the reconstruction update CD mm /
-#: F1 / NC), keyed by the variant's override as this project spells it. Reference values, not measurements.
+#: F1 / NC), keyed by the variant's override as this project spells it; a checkpoint variant is looked up by
+#: its folder (``checkpoint=K=4`` for ``runs/train/K=4/model.pt``). Reference values, not measurements.
 PAPER = {
     BASE: "AP 78.87 / 73.34 / 54.32; CD 2.74, F1 96.08, NC 87.18",
     "K=4": "AP 75.12 / 68.45 / 48.60",
@@ -116,6 +117,11 @@ def ablation_results(root: str | Path, base: str = BASE) -> list[VariantResult]:
     return results
 
 
+def paper_value(variant: str) -> str:
+    """The paper's figures for ``variant`` (:data:`PAPER`), "–" when it has none."""
+    return PAPER.get(variant.removeprefix("checkpoint="), "–")
+
+
 def _signed(iv: dict) -> str:
     """−(base − variant) as variant − base, in points: ``+2.0 [−1.0, +5.0]``."""
     return f"{-100 * iv['estimate']:+.1f} [{-100 * iv['high']:+.1f}, {-100 * iv['low']:+.1f}]"
@@ -140,7 +146,7 @@ def ablation_table(results: Sequence[VariantResult]) -> str:
             f"| {p} | {cleared} | {format_interval(s['grasp_success_rate'])} | {format_interval(s.get('ap'), 100, 1)} "
             f"| {format_interval(s.get('cd_mm'), 1, 2)} | {format_interval(s.get('f1'), 1, 1)} "
             f"| {format_interval(s.get('nc'), 1, 1)} | {r.verdict} "
-            f"| {PAPER.get(r.variant, '–') if r.policy == 'graspfom' else '–'} |")
+            f"| {paper_value(r.variant) if r.policy == 'graspfom' else '–'} |")
     return "\n".join(lines)
 
 
