@@ -154,7 +154,7 @@ def test_clearance_drops_fingertips_that_would_land_just_above_a_surface():
         # 2 mm above the top face, so no observed point lies inside the swept hand itself.
         grasps = GraspGroup.from_poses(R_DOWN[None], [[c[0], c[1], top + 0.002 + depth]], [0.01], depths=[depth])
         grasps = grasps.transformed(invert_transform(obs["T_world_cam"]))
-        config = ApproachFilterConfig(meshes=False, repeat_distance=0.0)
+        config = ApproachFilterConfig(meshes=False, repeat_distance=0.0, clearance=0.0)
         assert len(ApproachFilter(Fixed(grasps), config, FLOATING)(obs).grasps) == 1
         grown = ApproachFilter(Fixed(grasps), dataclasses.replace(config, clearance=0.004), FLOATING)(obs)
         assert len(grown.grasps) == 0 and "1 collide with the observed scene" in grown.reasons[0]

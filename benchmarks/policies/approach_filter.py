@@ -81,7 +81,10 @@ class ApproachFilterConfig:
     max_grasps: length of the returned list (testing stops once this many survive).
     min_points: observed points inside the swept hand that make a grasp collide (depth noise tolerance).
     clearance: every box of the swept hand is grown by this much [m] on each side for observed points (the
-        space a finger corner needs beside a surface the depth image samples only every few millimetres).
+        space a finger corner needs beside a surface the depth image samples only every few millimetres). 3 mm:
+        GraspFoM's approach collisions 43 → 27 in 100 paired episodes of pile-seen-v2 (its fingertips had
+        landed on surfaces just outside the swept boxes); 6 mm cut them to 22 but left worse grasps
+        (empty, slipped and multiple lifts rose; GSR 80.7 vs 82.1 % at 3 mm).
     voxel: voxel size of the downsampled scene cloud and mesh points [m].
     stride: pixel stride of the back-projected depth image.
     repeat_distance, repeat_angle_deg: step 4, a grasp this close [m] and this aligned [deg] to one sent
@@ -98,7 +101,7 @@ class ApproachFilterConfig:
     candidates: int = 256
     max_grasps: int = 50
     min_points: int = 3
-    clearance: float = 0.0
+    clearance: float = 0.003
     voxel: float = 0.004
     stride: int = 2
     repeat_distance: float = 0.02
