@@ -343,5 +343,7 @@ class GraspFoMPredictor:
                                                 gripper=self.gripper)
                 return ok
 
-            return group[group.nms_indices(cfg.nms_translation, cfg.nms_rotation, accept=free, batch=8)]
+            # 32 per collision call: the same kept grasps as 8 (NMS of the accepted ones either way), fewer calls;
+            # grasp decoding 1.59 -> 1.33 s over 6 Clutter-v0 observations (one thread, a contended run)
+            return group[group.nms_indices(cfg.nms_translation, cfg.nms_rotation, accept=free, batch=32)]
         return group.nms(cfg.nms_translation, cfg.nms_rotation)
