@@ -108,58 +108,54 @@ def test_filter_returns_no_grasp_and_the_reason_when_every_grasp_collides(scene)
     assert "below the table top" in out.reasons[0]
 
 
-def test_predicted_meshes_catch_a_hand_through_the_hidden_back_of_a_box():
+@pytest.fixture(scope="module")
+def cracker_box():
+    """(observation, sim, world-frame vertices) of the cracker box alone on the table."""
     env = gymnasium.make("GraspFoM-Single-v0", objects=["003_cracker_box"], width=320, height=180,
                          render_width=160, render_height=120)
-    try:
-        obs, _ = env.reset(seed=0)
-        sim = env.unwrapped.sim
-        T = sim.object_pose(0)
-        v = sim.objects[0].visual.vertices @ T[:3, :3].T + T[:3, 3]
-        T_wc = camera_pose(obs)
-        c = (v.max(0) + v.min(0)) / 2
-        away = np.r_[(c - T_wc[:3, 3])[:2], 0.0]
-        away /= np.linalg.norm(away)  # horizontal, away from the camera: the box's back faces this way
-        beta = np.deg2rad(30.0)  # approach from behind and above, towards the camera, into the back face
-        approach = -away * np.cos(beta) - np.array([0.0, 0.0, np.sin(beta)])
-        closing = np.cross([0.0, 0.0, 1.0], away)
-        R = np.stack([approach, closing, np.cross(approach, closing)], axis=1)
-        origin = c + away * ((v @ away).max() - c @ away - 0.015)  # 1.5 cm inside the back face
-        origin[2] = c[2] + 0.005
-        grasps = GraspGroup.from_poses(R[None], origin[None], [0.02], depths=[0.02]).transformed(invert_transform(T_wc))
-        T_cw = invert_transform(T_wc)
-        box = PredictedMesh(v @ T_cw[:3, :3].T + T_cw[:3, 3], np.asarray(sim.objects[0].visual.faces))
-        alone = ApproachFilter(Fixed(grasps), sim_config=FLOATING)(obs)
-        assert len(alone.grasps) == 1  # the observed cloud (front, top) lets the hand through
-        completed = ApproachFilter(Fixed(grasps, meshes={1: box}), sim_config=FLOATING)(obs)
-        assert len(completed.grasps) == 0 and "1 collide with the predicted meshes" in completed.reasons[0]
-        off = ApproachFilter(Fixed(grasps, meshes={1: box}), ApproachFilterConfig(meshes=False), FLOATING)(obs)
-        assert len(off.grasps) == 1
-    finally:
-        env.close()
+    obs, _ = env.reset(seed=0)
+    sim = env.unwrapped.sim
+    T = sim.object_pose(0)
+    yield obs, sim, sim.objects[0].visual.vertices @ T[:3, :3].T + T[:3, 3]
+    env.close()
 
 
-def test_clearance_drops_fingertips_that_would_land_just_above_a_surface():
-    env = gymnasium.make("GraspFoM-Single-v0", objects=["003_cracker_box"], width=320, height=180,
-                         render_width=160, render_height=120)
-    try:
-        obs, _ = env.reset(seed=0)
-        sim = env.unwrapped.sim
-        T = sim.object_pose(0)
-        v = sim.objects[0].visual.vertices @ T[:3, :3].T + T[:3, 3]
-        c = (v.max(0) + v.min(0)) / 2
-        top = float(v[:, 2].max())
-        depth = 0.02
-        # Straight down over the middle of the box's flat top, fingers nearly closed: the fingertips stop
-        # 2 mm above the top face, so no observed point lies inside the swept hand itself.
-        grasps = GraspGroup.from_poses(R_DOWN[None], [[c[0], c[1], top + 0.002 + depth]], [0.01], depths=[depth])
-        grasps = grasps.transformed(invert_transform(obs["T_world_cam"]))
-        config = ApproachFilterConfig(meshes=False, repeat_distance=0.0, clearance=0.0)
-        assert len(ApproachFilter(Fixed(grasps), config, FLOATING)(obs).grasps) == 1
-        grown = ApproachFilter(Fixed(grasps), dataclasses.replace(config, clearance=0.004), FLOATING)(obs)
-        assert len(grown.grasps) == 0 and "1 collide with the observed scene" in grown.reasons[0]
-    finally:
-        env.close()
+def test_predicted_meshes_catch_a_hand_through_the_hidden_back_of_a_box(cracker_box):
+    obs, sim, v = cracker_box
+    T_wc = camera_pose(obs)
+    c = (v.max(0) + v.min(0)) / 2
+    away = np.r_[(c - T_wc[:3, 3])[:2], 0.0]
+    away /= np.linalg.norm(away)  # horizontal, away from the camera: the box's back faces this way
+    beta = np.deg2rad(30.0)  # approach from behind and above, towards the camera, into the back face
+    approach = -away * np.cos(beta) - np.array([0.0, 0.0, np.sin(beta)])
+    closing = np.cross([0.0, 0.0, 1.0], away)
+    R = np.stack([approach, closing, np.cross(approach, closing)], axis=1)
+    origin = c + away * ((v @ away).max() - c @ away - 0.015)  # 1.5 cm inside the back face
+    origin[2] = c[2] + 0.005
+    grasps = GraspGroup.from_poses(R[None], origin[None], [0.02], depths=[0.02]).transformed(invert_transform(T_wc))
+    T_cw = invert_transform(T_wc)
+    box = PredictedMesh(v @ T_cw[:3, :3].T + T_cw[:3, 3], np.asarray(sim.objects[0].visual.faces))
+    alone = ApproachFilter(Fixed(grasps), sim_config=FLOATING)(obs)
+    assert len(alone.grasps) == 1  # the observed cloud (front, top) lets the hand through
+    completed = ApproachFilter(Fixed(grasps, meshes={1: box}), sim_config=FLOATING)(obs)
+    assert len(completed.grasps) == 0 and "1 collide with the predicted meshes" in completed.reasons[0]
+    off = ApproachFilter(Fixed(grasps, meshes={1: box}), ApproachFilterConfig(meshes=False), FLOATING)(obs)
+    assert len(off.grasps) == 1
+
+
+def test_clearance_drops_fingertips_that_would_land_just_above_a_surface(cracker_box):
+    obs, _, v = cracker_box
+    c = (v.max(0) + v.min(0)) / 2
+    top = float(v[:, 2].max())
+    depth = 0.02
+    # Straight down over the middle of the box's flat top, fingers nearly closed: the fingertips stop
+    # 2 mm above the top face, so no observed point lies inside the swept hand itself.
+    grasps = GraspGroup.from_poses(R_DOWN[None], [[c[0], c[1], top + 0.002 + depth]], [0.01], depths=[depth])
+    grasps = grasps.transformed(invert_transform(obs["T_world_cam"]))
+    config = ApproachFilterConfig(meshes=False, repeat_distance=0.0, clearance=0.0)
+    assert len(ApproachFilter(Fixed(grasps), config, FLOATING)(obs).grasps) == 1
+    grown = ApproachFilter(Fixed(grasps), dataclasses.replace(config, clearance=0.004), FLOATING)(obs)
+    assert len(grown.grasps) == 0 and "1 collide with the observed scene" in grown.reasons[0]
 
 
 def test_reach_ranks_an_unreachable_high_score_grasp_below_a_reachable_one(scene):
