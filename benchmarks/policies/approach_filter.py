@@ -88,7 +88,10 @@ class ApproachFilterConfig:
         space a finger corner needs beside a surface the depth image samples only every few millimetres). 3 mm:
         GraspFoM's approach collisions 43 → 27 in 100 paired episodes of pile-seen-v2 (its fingertips had
         landed on surfaces just outside the swept boxes); 6 mm cut them to 22 but left worse grasps
-        (empty, slipped and multiple lifts rose; GSR 80.7 vs 82.1 % at 3 mm).
+        (empty, slipped and multiple lifts rose; GSR 80.7 vs 82.1 % at 3 mm). Tried and dropped with it: refusing
+        grasps wider than the opening less 5 / 10 mm a side (the collisions left are mostly a fingertip's inner
+        edge landing on a target wider than predicted) cleared 5.7 / 23.8 points less of each pile, with no
+        fewer collisions.
     voxel: voxel size of the downsampled scene cloud and mesh points [m].
     stride: pixel stride of the back-projected depth image.
     repeat_distance, repeat_angle_deg: step 4, a grasp this close [m] and this aligned [deg] to one sent
