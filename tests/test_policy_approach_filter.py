@@ -99,19 +99,6 @@ def test_filter_can_drop_approaches_far_from_vertical(scene):
     np.testing.assert_allclose(any_tilt.grasps.array, grasps.array)  # both approaches are free
 
 
-def test_opening_reserve_drops_grasps_the_hand_opens_around_with_no_room(scene):
-    obs, c, top = scene
-    wide = (R_DOWN, np.array([c[0], c[1], top + 0.01]), 0.095)  # 5 mm short of the 10 cm opening
-    narrow = (R_DOWN, np.array([c[0], c[1] + 0.3, 0.05]), 0.04)  # over the empty table
-    grasps = _rows(obs, [wide, narrow])
-    config = ApproachFilterConfig(meshes=False, repeat_distance=0.0)
-    assert len(ApproachFilter(Fixed(grasps), config, FLOATING)(obs).grasps) == 2
-    reserved = ApproachFilter(Fixed(grasps), dataclasses.replace(config, opening_reserve=0.005), FLOATING)(obs)
-    np.testing.assert_allclose(reserved.grasps.array, grasps.array[1:])
-    alone = ApproachFilter(Fixed(grasps[:1]), dataclasses.replace(config, opening_reserve=0.005), FLOATING)(obs)
-    assert len(alone.grasps) == 0 and "1 wider than the opening less 5 mm a side" in alone.reasons[0]
-
-
 def test_filter_returns_no_grasp_and_the_reason_when_every_grasp_collides(scene):
     obs, c, top = scene
     grasps = _rows(obs, [(R_SIDE, np.array([c[0] + 0.2, c[1] + y, 0.005]), 0.06) for y in (0.1, 0.2)])

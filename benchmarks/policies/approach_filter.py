@@ -14,9 +14,7 @@ The wrapper, in order:
    optionally also drops approaches farther than that from world −z (off by default; it was the old
    fixed 50° cut, :data:`MAX_APPROACH_TILT_DEG`, which the oracle keeps).
 2. **table**: the swept hand reaching below the table top (world z = 0) by more than ``table_clearance``
-   is dropped (exact plane test, :func:`graspfom.grasp.approach_check.approach_below_plane`); so is a grasp
-   wider than the hand's largest opening less ``opening_reserve`` on each side (the fingers would come down
-   with next to no room beside an object that wide, and land on it where its hidden side is wider).
+   is dropped (exact plane test, :func:`graspfom.grasp.approach_check.approach_below_plane`).
 3. **scene**: best first, in batches, until ``max_grasps`` survive or ``candidates`` were tested: the
    swept hand (grown by ``clearance``) against the observed point cloud of the whole scene (every valid depth pixel,
    voxel-downsampled, the table band left to step 2) and — completion-aware — against surface points of every mesh the policy
@@ -48,7 +46,7 @@ import numpy as np
 from benchmarks.policies.repeats import RepeatConfig, RepeatMemory
 from graspfom.overrides import apply_overrides, parse_switch
 from graspfom.errors import ConfigError
-from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup
+from graspfom.grasp import GraspGroup
 from graspfom.grasp.approach_check import Obstacles, approach_below_plane, approach_collides, off_table
 from graspfom.grasp.reach import PANDA_REACH, ReachModel
 from graspfom.meshes import surface_points
@@ -76,8 +74,6 @@ class ApproachFilterConfig:
     reach_weight: exponent of P(reachable) in the re-ranked score (0: no re-ranking; the hard limit stays).
     max_tilt_deg: largest angle between a grasp's approach and world −z [deg]; None keeps every angle.
     table_clearance: how far [m] the swept hand may dip below the table top before it counts as a collision.
-    opening_reserve: room [m] the open fingers must keep on each side beyond the grasp width: grasps wider than
-        ``max_opening − 2 · opening_reserve`` are dropped (0: every width the hand opens to).
     meshes: also test the policy's predicted meshes (completion-aware).
     mesh_tolerance: the hand is shrunk by this much [m] on each side for mesh points.
     mesh_min_points: mesh surface points inside the swept hand that make a grasp collide.
@@ -102,7 +98,6 @@ class ApproachFilterConfig:
     reach_weight: float = 1.0
     max_tilt_deg: float | None = None
     table_clearance: float = 0.0
-    opening_reserve: float = 0.0
     meshes: bool = True
     mesh_tolerance: float = 0.002
     mesh_min_points: int = 3
@@ -123,8 +118,6 @@ class ApproachFilterConfig:
         check_number("ApproachFilterConfig", "voxel", self.voxel, 0.0, 0.05, high_inclusive=True)
         check_number("ApproachFilterConfig", "reach_weight", self.reach_weight, 0.0, 100.0, low_inclusive=True)
         check_number("ApproachFilterConfig", "table_clearance", self.table_clearance, -0.05, 0.05)
-        check_number("ApproachFilterConfig", "opening_reserve", self.opening_reserve, 0.0, 0.02, low_inclusive=True,
-                     high_inclusive=True)
         check_number("ApproachFilterConfig", "clearance", self.clearance, 0.0, 0.02, low_inclusive=True,
                      high_inclusive=True)
         check_number("ApproachFilterConfig", "mesh_tolerance", self.mesh_tolerance, 0.0, 0.004, low_inclusive=True,
@@ -194,10 +187,6 @@ class ApproachFilter:
                                             clearance=-cfg.table_clearance)
         dropped["below the table top"] = int(below.sum())
         keep &= ~below
-        if cfg.opening_reserve > 0:
-            wide = keep & (grasps.widths > DEFAULT_GRIPPER.max_opening - 2 * cfg.opening_reserve)
-            dropped[f"wider than the opening less {1000 * cfg.opening_reserve:g} mm a side"] = int(wide.sum())
-            keep &= ~wide
         idx = np.nonzero(keep)[0]
         idx = idx[np.argsort(-scores[idx], kind="stable")]
         return grasps[idx].with_scores(scores[idx]), dropped
