@@ -91,13 +91,18 @@ def _variant_dirs(protocol_dir: Path) -> list[Path]:
 
 
 def ablation_results(root: str | Path, base: str = BASE) -> list[VariantResult]:
-    """Every variant of every protocol under ``root`` (module docstring), the base first in each protocol.
+    """Every variant of every protocol under ``root`` (module docstring): protocols in their defined order, the
+    base first in each.
 
     Raises:
         FileNotFoundError: ``root`` holds no protocol folder with run folders, or one lacks ``base``.
     """
     root = Path(root)
-    protocols = sorted(p for p in root.iterdir() if p.is_dir() and _variant_dirs(p)) if root.is_dir() else []
+    from benchmarks.run.protocols import PROTOCOLS
+
+    order = {name: i for i, name in enumerate(PROTOCOLS)}  # the protocols' own order, then any other name
+    protocols = sorted((p for p in root.iterdir() if p.is_dir() and _variant_dirs(p)) if root.is_dir() else [],
+                       key=lambda p: (order.get(p.name, len(order)), p.name))
     if not protocols:
         raise FileNotFoundError(f"{root}: no <protocol>/<variant>/ run folders (write them with "
                                 "graspfom-bench ablate --protocol NAME ...)")
