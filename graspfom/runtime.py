@@ -22,8 +22,8 @@ def default_mujoco_gl() -> str | None:
 
 
 #: The thread pools a worker's libraries start — OpenMP (torch), OpenBLAS, MKL and Mesa's llvmpipe renderer,
-#: each one thread per core by default — sized to one count (``WorkerSpec.torch_threads`` in sweeps) in every worker unless the
-#: user set them: with a pool per core in each worker, two workers on two cores contend for both.
+#: each one thread per core by default — sized to one count (``WorkerSpec.torch_threads`` in sweeps) in every
+#: worker unless the user set them: with a pool per core in each worker, two workers on two cores contend for both.
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "LP_NUM_THREADS")
 
 

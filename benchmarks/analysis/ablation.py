@@ -90,34 +90,34 @@ def _variant_dirs(protocol_dir: Path) -> list[Path]:
     return sorted(runs, key=lambda p: (p.name != BASE, p.name))
 
 
-def ablation_results(root: str | Path, base: str = BASE) -> list[VariantResult]:
+def ablation_results(root: str | Path) -> list[VariantResult]:
     """Every variant of every protocol under ``root`` (module docstring): protocols in their defined order, the
     base first in each.
 
     Raises:
         FileNotFoundError: ``root`` holds no protocol folder with run folders, or one lacks ``base``.
     """
-    root = Path(root)
     from benchmarks.run.protocols import PROTOCOLS
 
+    root = Path(root)
     order = {name: i for i, name in enumerate(PROTOCOLS)}  # the protocols' own order, then any other name
-    protocols = sorted((p for p in root.iterdir() if p.is_dir() and _variant_dirs(p)) if root.is_dir() else [],
-                       key=lambda p: (order.get(p.name, len(order)), p.name))
+    found = {p: _variant_dirs(p) for p in root.iterdir() if p.is_dir()} if root.is_dir() else {}
+    protocols = sorted((p for p, dirs in found.items() if dirs), key=lambda p: (order.get(p.name, len(order)), p.name))
     if not protocols:
         raise FileNotFoundError(f"{root}: no <protocol>/<variant>/ run folders (write them with "
                                 "graspfom-bench ablate --protocol NAME ...)")
     results = []
     for proto in protocols:
-        dirs = _variant_dirs(proto)
-        if dirs[0].name != base:
-            raise FileNotFoundError(f"{proto}: no default run {base!r} to compare against "
+        dirs = found[proto]
+        if dirs[0].name != BASE:
+            raise FileNotFoundError(f"{proto}: no default run {BASE!r} to compare against "
                                     f"(found {[d.name for d in dirs]})")
         ref = load_run(dirs[0])
         for d in dirs:
-            run = load_run(d)
+            run = ref if d == dirs[0] else load_run(d)
             s = summarize(run.attempts, run.episodes, np.random.default_rng(0))
-            c = None if d == dirs[0] else compare_runs(ref.attempts, ref.episodes, run.attempts, run.episodes,
-                                                       np.random.default_rng(0))
+            c = None if run is ref else compare_runs(ref.attempts, ref.episodes, run.attempts, run.episodes,
+                                                     np.random.default_rng(0))
             results.append(VariantResult(proto.name, d.name, str(run.config.get("policy", "")), s, c))
     return results
 
