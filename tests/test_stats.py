@@ -14,6 +14,8 @@ def test_wilson_known_values():
     zero = wilson_interval(0, 20)
     assert zero.low == 0.0 and zero.high == pytest.approx(0.1611, abs=1e-4)
     assert np.isnan(wilson_interval(0, 0).estimate)
+    for n in (3, 7, 100):  # the bounds hold the estimate exactly at 0 % and 100 % (no rounding past it)
+        assert wilson_interval(0, n).low == 0.0 and wilson_interval(n, n).high == 1.0
 
 
 @pytest.mark.parametrize("s,n", [(-1, 3), (4, 3)])

@@ -45,7 +45,8 @@ def wilson_interval(successes: int, trials: int, level: float = 0.95) -> Interva
     denom = 1.0 + z * z / trials
     centre = (p + z * z / (2 * trials)) / denom
     half = z * np.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    return Interval(p, max(0.0, centre - half), min(1.0, centre + half), level)
+    # the interval always contains p; the clamp removes rounding (centre − half is ~1e-17, not 0, at p = 0)
+    return Interval(p, max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half)), level)
 
 
 def bootstrap_mean_interval(
