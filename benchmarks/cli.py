@@ -125,12 +125,14 @@ def cmd_ablate(args: argparse.Namespace) -> int:
     base = parse_overrides(args.override)
     variants = _ablation_variants(args)
     if args.protocol:
-        from benchmarks.analysis.ablation import ablation_table, ablation_results
+        from benchmarks.analysis.ablation import write_ablation_table
         from benchmarks.run.protocols import protocol, run_protocol
 
-        clash = [f for f in ("env", "preset", "env_kwarg") if getattr(args, f)]
+        # a protocol fixes env, seed and metrics: options that would change them are refused, not ignored
+        clash = [f for f in ("env", "preset", "env_kwarg", "no_metrics", "no_scene_cache") if getattr(args, f)]
+        clash += ["seed"] if args.seed != 0 else []
         if clash:
-            raise ValueError(f"--protocol fixes the env; drop --{clash[0].replace('_', '-')}")
+            raise ValueError(f"--protocol fixes the env, seed and metrics; drop --{clash[0].replace('_', '-')}")
         for name in args.protocol:
             protocol(name)  # an unknown or retired name fails before anything runs
         for values in variants:
@@ -140,9 +142,11 @@ def cmd_ablate(args: argparse.Namespace) -> int:
                                        workers=args.workers, backend=args.backend, address=args.address,
                                        attempt_timeout_s=args.attempt_timeout)
                 _print_summary(f"{name}/{out.name}", summary)
-        text = ablation_table(ablation_results(args.out))
-        (Path(args.out) / "ablation.md").write_text(text + "\n")
-        print(text)
+                if args.report:
+                    from benchmarks.analysis.report import write_report
+
+                    write_report([out], out)
+        print(write_ablation_table(args.out).read_text(), end="")
         return 0
     if args.episodes is None:
         args.episodes = 10

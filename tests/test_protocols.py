@@ -46,10 +46,11 @@ def test_ablate_runs_the_default_and_each_variant_on_the_protocol_and_tables_the
     root = tmp_path / "abl"
     args = ["ablate", "--policy", "topdown", "--protocol", "single-v2", "--episodes", "3", "--workers", "1",
             "--variant", "max_depth=0.001", "--out", str(root)]
-    assert main(args) == 0
+    assert main(args + ["--report"]) == 0
     for variant in ("base", "max_depth=0.001"):
         stamp = json.loads((root / "single-v2" / variant / "protocol.json").read_text())
         assert stamp["protocol"] == "single-v2" and stamp["episodes"] == 3 and stamp["official"] is False
+        assert (root / "single-v2" / variant / "report.md").exists()
     results = ablation_results(root)
     assert [(r.protocol, r.variant) for r in results] == [("single-v2", "base"), ("single-v2", "max_depth=0.001")]
     assert results[0].comparison is None and results[1].comparison["paired_episodes"] == 3
@@ -61,7 +62,9 @@ def test_ablate_runs_the_default_and_each_variant_on_the_protocol_and_tables_the
     assert (tmp_path / "t.md").read_text() == table
     capsys.readouterr()
     assert main(args[:1] + ["--env", "GraspFoM-Single-v0"] + args[1:]) == 2
-    assert "--protocol fixes the env; drop --env" in capsys.readouterr().err
+    assert "--protocol fixes the env, seed and metrics; drop --env" in capsys.readouterr().err
+    assert main(args + ["--no-metrics"]) == 2 and "drop --no-metrics" in capsys.readouterr().err
+    assert main(args + ["--seed", "3"]) == 2 and "drop --seed" in capsys.readouterr().err
     assert main(["ablate", "--policy", "topdown", "--protocol", "pile-seen-v1", "--variant", "max_depth=0.01",
                  "--out", str(tmp_path / "x")]) == 2
     assert "pile-seen-v1" in capsys.readouterr().err and not (tmp_path / "x").exists()
