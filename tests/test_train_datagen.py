@@ -201,6 +201,44 @@ def test_executable_candidates_need_the_table_the_reach_and_a_free_hand():
     assert analytic_candidates(labels).at(np.array([1])).point.tolist() == [0, 0, 0]  # renumbered
 
 
+def test_pose_tests_take_the_deepest_of_equally_good_candidates():
+    """μ takes few values, so equal-quality candidates are the rule; the pose target is the deepest free one."""
+    from benchmarks.datagen.executable import Candidates, executable_candidates
+    from graspfom.grasp import look_rotation
+    from graspfom.grasp.approach_check import Obstacles
+
+    down = look_rotation([0.0, 0.0, -1.0], [1.0, 0.0, 0.0])
+    depths = np.array([0.01, 0.02, 0.03, 0.04])
+    R = np.repeat(down[None], 4, axis=0)
+    points = np.array([[0.0, 0.0, 0.05]])
+    valid = Candidates(point=np.zeros(4, dtype=np.int64), cand=np.arange(4), mu=np.full(4, 0.3), width=np.full(4, 0.04))
+
+    def pose_depths(deeper_first, seeds=range(8)):
+        out = set()
+        for seed in seeds:
+            ex = executable_candidates(valid, 1, 4, points, R, depths, np.eye(4), Obstacles(np.zeros((0, 3))),
+                                       np.random.default_rng(seed), pose_tests=1, fraction_tests=0,
+                                       deeper_first=deeper_first)
+            assert ex.cand.size == 1  # one candidate tested, free
+            out.add(float(depths[ex.cand[0]]))
+        return out
+
+    assert pose_depths(True) == {0.04}
+    assert len(pose_depths(False)) > 1  # the order before DatagenConfig.pose_ties: any of the four
+    better = Candidates(valid.point, valid.cand, np.array([0.2, 0.3, 0.3, 0.3]), valid.width)  # lower μ is better
+    ex = executable_candidates(better, 1, 4, points, R, depths, np.eye(4), Obstacles(np.zeros((0, 3))),
+                               np.random.default_rng(0), pose_tests=1, fraction_tests=0)
+    assert ex.cand.tolist() == [0]  # quality still comes first
+
+
+def test_pose_ties_enters_the_hash_only_when_it_differs_from_the_old_behaviour():
+    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random")  # made before the field existed
+    assert wave2.params_hash() == "b4b4627ef749fee97e662315c81f161775fa979eeab57dc6ee3c3f60b2922024"
+    assert DatagenConfig(views=4000, procedural_seeds=1).params_hash() != wave2.params_hash()
+    with pytest.raises(ConfigError, match="pose_ties"):
+        DatagenConfig(pose_ties="shallow")
+
+
 def test_failed_physical_labels_map_onto_the_dense_labels():
     from assets import load_object_set
     from assets.physical_labels import PhysicalLabels

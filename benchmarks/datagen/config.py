@@ -15,12 +15,13 @@ SCENES = ("pile", "packed")
 CAMERA_MODES = ("jitter", "cycle")
 HANDS = ("physical", "graspnet")
 GRASPNESS_MODES = ("global", "object")
+POSE_TIES = ("deeper", "random")
 #: Fields added after v1 and their v1 behaviour: a field enters the parameter hash only when it differs from
 #: this value, so a v1 data set keeps its hash (and folder) under this code.
 LEGACY_VALUES = {"label_views": 300, "label_points": 400, "scenes": ("pile",), "procedural_fraction": 0.0,
                  "procedural_seeds": 6, "noise_fraction": 0.0, "camera": "cycle", "camera_jitter": 0.04,
                  "target_jitter": 0.03, "hand": "graspnet", "physical_labels": False, "graspness": "object",
-                 "graspness_scale": 0.004, "pose_tests": 2, "fraction_tests": 1}
+                 "graspness_scale": 0.004, "pose_tests": 2, "fraction_tests": 1, "pose_ties": "random"}
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,9 @@ class DatagenConfig:
         graspness: "global" — s_i = min(executable fraction / graspness_scale, 1), comparable across objects
             (an occluded, hard object scores lower); "object" — divided by the object's largest fraction (v1).
         pose_tests, fraction_tests: candidates per label point tested with the physical hand (executable).
+        pose_ties: which of a label point's equally good candidates the physical hand tests first for its pose
+            target: "deeper" (the deepest, as the "graspnet" hand's targets) or "random" (data sets made before
+            this field, e.g. wave 2's 4000 views; their pose targets came out shallower).
     """
 
     object_set: str = "ycb:seen"
@@ -90,6 +94,7 @@ class DatagenConfig:
     graspness_scale: float = 0.004
     pose_tests: int = 2
     fraction_tests: int = 1
+    pose_ties: str = "deeper"
 
     def __post_init__(self) -> None:
         for name in ("views", "num_objects", "cameras", "min_points", "max_points", "num_occupancy", "anchor_poses",
@@ -106,6 +111,7 @@ class DatagenConfig:
         check_choice("DatagenConfig", "camera", self.camera, CAMERA_MODES)
         check_choice("DatagenConfig", "hand", self.hand, HANDS)
         check_choice("DatagenConfig", "graspness", self.graspness, GRASPNESS_MODES)
+        check_choice("DatagenConfig", "pose_ties", self.pose_ties, POSE_TIES)
         if not isinstance(self.physical_labels, bool):
             raise ConfigError(f"DatagenConfig.physical_labels must be a bool, got {self.physical_labels!r}")
         scenes = tuple(self.scenes)

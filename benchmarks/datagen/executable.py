@@ -13,8 +13,8 @@ A label candidate (label point u, candidate c = one (view, angle, depth) of the 
    included; samples :data:`HAND_VOXEL` apart).
 
 Tests 1–3 are vectorised over every candidate. Test 4 is the expensive one, so per label point it runs
-on the ``pose_tests`` best candidates that pass 1–3 (by label quality; the best free one is the point's
-pose target) and on ``fraction_tests`` more drawn at random, all in one query per label point
+on the ``pose_tests`` best candidates that pass 1–3 (by label quality, the deeper first among equals, as
+:func:`graspfom.model.targets.targets_from_valid` picks; the best free one is the point's pose target) and on ``fraction_tests`` more drawn at random, all in one query per label point
 (:class:`graspfom.grasp.approach_check.Obstacles` shares it between candidates of one origin). The
 point's executable fraction is estimated as (share of its C candidates passing 1–3) × (share of its tested
 candidates passing 4). Frames: camera (OpenCV) unless named; metres.
@@ -90,7 +90,7 @@ class Executable:
 def executable_candidates(valid: Candidates, num_points: int, num_candidates: int, points: np.ndarray,
                           rotations: np.ndarray, depths: np.ndarray, T_world_cam: np.ndarray, obstacles: Obstacles,
                           rng: np.random.Generator, pose_tests: int = 2, fraction_tests: int = 1,
-                          sim_config: SimConfig | None = None) -> Executable:
+                          sim_config: SimConfig | None = None, deeper_first: bool = True) -> Executable:
     """Tests 2–4 of the module docstring on the analytically valid candidates of ``num_points`` label points.
 
     Args:
@@ -99,6 +99,7 @@ def executable_candidates(valid: Candidates, num_points: int, num_candidates: in
         T_world_cam: the camera pose. obstacles: the objects' surface samples (camera frame).
         rng: draws the candidates of the fraction estimate.
         sim_config: the attempts' margins (``SimConfig()`` by default).
+        deeper_first: among equally good candidates test the deeper first (else in random order).
     """
     sc = sim_config or SimConfig()
     u_idx, c_idx = valid.point, valid.cand
@@ -111,9 +112,11 @@ def executable_candidates(valid: Candidates, num_points: int, num_candidates: in
     if sc.robot == "panda":
         passing &= PANDA_REACH.probability(world) >= MIN_REACH
     n_pass = np.bincount(u_idx[passing], minlength=num_points)
-    # rank the passing candidates of each label point by quality; the best pose_tests, and fraction_tests at random
+    # rank the passing candidates of each label point by quality, the deeper first among equals (μ takes few
+    # values, so ties are the rule); the best pose_tests, and fraction_tests at random
     q = candidate_quality(valid.mu, np.ones(u_idx.size, dtype=bool), TargetConfig())
-    order = np.lexsort((rng.random(u_idx.size), -q, ~passing, u_idx))  # by point, passing first, best first
+    deep = -depths[c_idx] if deeper_first else np.zeros(u_idx.size)
+    order = np.lexsort((rng.random(u_idx.size), deep, -q, ~passing, u_idx))  # by point, passing, best, deepest
     start = np.searchsorted(u_idx[order], np.arange(num_points))
     rank = np.empty(u_idx.size, dtype=np.int64)
     rank[order] = np.arange(u_idx.size) - np.repeat(start, np.bincount(u_idx, minlength=num_points))

@@ -71,6 +71,7 @@ def _judge(cfg: DatagenConfig, data: AssetData, asset: ObjectAsset, T_cam_obj: n
     def executable(labels, used, lp_cam, R, depths):
         return executable_candidates(valid.at(used), len(used), len(depths), lp_cam, R, depths, T_world_cam,
                                      obstacles, rng, pose_tests=cfg.pose_tests, fraction_tests=cfg.fraction_tests,
+                                     deeper_first=cfg.pose_ties == "deeper",
                                      sim_config=SimConfig())
     return executable
 
