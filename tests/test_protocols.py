@@ -89,6 +89,18 @@ def test_a_variant_differs_only_where_its_paired_interval_excludes_zero():
     assert paper_value("checkpoint=mine") == "–"
 
 
+def test_ablation_variants_are_tabled_base_first_then_in_natural_order(tmp_path):
+    from benchmarks.analysis.ablation import _variant_dirs
+
+    names = ["checkpoint=T_max=60", "checkpoint=K=12", "base", "checkpoint=K=4", "checkpoint=T_max=40", "notarun"]
+    for name in names:
+        (tmp_path / name).mkdir()
+        if name != "notarun":
+            (tmp_path / name / "episodes.jsonl").write_text("")
+    assert [d.name for d in _variant_dirs(tmp_path)] == ["base", "checkpoint=K=4", "checkpoint=K=12",
+                                                         "checkpoint=T_max=40", "checkpoint=T_max=60"]
+
+
 def test_protocol_run_takes_overrides_after_its_options(tmp_path):
     out = tmp_path / "run"
     assert main(["protocol", "run", "single-v2", "--policy", "topdown", "--out", str(out), "--episodes", "1",

@@ -15,6 +15,7 @@ excludes zero — for first grasps also McNemar's p < 0.05 — over at least :da
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -26,6 +27,7 @@ from benchmarks.analysis.summary import compare_runs, summarize
 
 #: The default variant's folder name (the run with no override).
 BASE = "base"
+_NUMBER = re.compile(r"(\d+(?:\.\d+)?)")
 #: Fewest paired episodes for a verdict (a bootstrap of a handful of episodes is degenerate).
 MIN_PAIRED = 30
 #: McNemar's exact p below which a first-grasp difference counts.
@@ -85,9 +87,16 @@ class VariantResult:
         return ", ".join(words) or "no difference shown"
 
 
+def _natural_key(name: str) -> tuple:
+    """Sort key reading the numbers in a name as numbers: ``K=4`` before ``K=12``, ``N_ref=2`` before ``N_ref=6``."""
+    return tuple((0, float(part), "") if _NUMBER.fullmatch(part) else (1, 0.0, part)
+                 for part in _NUMBER.split(name) if part)
+
+
 def _variant_dirs(protocol_dir: Path) -> list[Path]:
-    runs = sorted(p for p in protocol_dir.iterdir() if (p / "episodes.jsonl").exists())
-    return sorted(runs, key=lambda p: (p.name != BASE, p.name))
+    """The run folders of one protocol: the base first, then the variants in natural order."""
+    runs = [p for p in protocol_dir.iterdir() if (p / "episodes.jsonl").exists()]
+    return sorted(runs, key=lambda p: (p.name != BASE, _natural_key(p.name)))
 
 
 def ablation_results(root: str | Path) -> list[VariantResult]:
