@@ -14,7 +14,8 @@ A label candidate (label point u, candidate c = one (view, angle, depth) of the 
 
 Tests 1–3 are vectorised over every candidate. Test 4 is the expensive one, so per label point it runs
 on the ``pose_tests`` best candidates that pass 1–3 (by label quality, the deeper first among equals, as
-:func:`graspfom.model.targets.targets_from_valid` picks; the best free one is the point's pose target) and on ``fraction_tests`` more drawn at random, all in one query per label point
+:func:`graspfom.model.targets.targets_from_valid` picks; the best free one is the point's pose target) and
+on ``fraction_tests`` more drawn at random, all in one query per label point
 (:class:`graspfom.grasp.approach_check.Obstacles` shares it between candidates of one origin). The
 point's executable fraction is estimated as (share of its C candidates passing 1–3) × (share of its tested
 candidates passing 4). Frames: camera (OpenCV) unless named; metres.
