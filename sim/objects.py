@@ -13,7 +13,8 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from assets.types import ObjectAsset
+from assets.types import MeshData, ObjectAsset
+from sim.mesh_files import mesh_file
 
 VISUAL_GROUP = 2
 COLLISION_GROUP = 3
@@ -45,6 +46,15 @@ def quat_wxyz_from_matrix(R: npt.ArrayLike) -> np.ndarray:
     return q
 
 
+def _add_mesh(spec: mujoco.MjSpec, name: str, mesh: MeshData, **kwargs) -> None:
+    """Adds ``mesh`` by its ``.msh`` file (reused processed by MuJoCo's mesh cache), else by its arrays."""
+    path = mesh_file(mesh)
+    if path is not None:
+        spec.add_mesh(name=name, file=str(path), **kwargs)
+    else:
+        spec.add_mesh(name=name, uservert=mesh.vertices.ravel(), userface=mesh.faces.ravel(), **kwargs)
+
+
 def add_object(
     spec: mujoco.MjSpec,
     asset: ObjectAsset,
@@ -67,14 +77,12 @@ def add_object(
     I = asset.inertia
     body.fullinertia = [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]
 
-    spec.add_mesh(name=f"{body_name}/visual", uservert=asset.visual.vertices.ravel(),
-                  userface=asset.visual.faces.ravel())
+    _add_mesh(spec, f"{body_name}/visual", asset.visual)
     body.add_geom(name=f"{body_name}/visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{body_name}/visual",
                   contype=0, conaffinity=0, group=VISUAL_GROUP, density=0.0, mass=0.0, rgba=list(asset.rgba))
     for i, part in enumerate(asset.collision):
         mesh_name = f"{body_name}/col{i}"
-        spec.add_mesh(name=mesh_name, uservert=part.vertices.ravel(), userface=part.faces.ravel(),
-                      inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX)
+        _add_mesh(spec, mesh_name, part, inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX)
         body.add_geom(
             name=mesh_name,
             type=mujoco.mjtGeom.mjGEOM_MESH,

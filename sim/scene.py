@@ -56,6 +56,9 @@ def _options(spec: mujoco.MjSpec, config: SimConfig) -> None:
     height = max([MAX_OFFSCREEN[1]] + [c.height for c in config.cameras])
     vis.global_.offwidth, vis.global_.offheight = width, height
     vis.quality.offsamples = 0
+    # No light casts shadows (lights below: castshadow=False; the headlight never does), so the shadow map is
+    # never drawn; MuJoCo's default 4096² map still cost ~0.1 s per renderer context (one per episode).
+    vis.quality.shadowsize = 0
     znear = min(c.znear for c in config.cameras)
     zfar = max(c.zfar for c in config.cameras)
     vis.map.znear, vis.map.zfar = znear, zfar  # multiplied by stat.extent = 1
