@@ -288,3 +288,28 @@ def test_a_grasp_sent_on_an_unchanged_scene_goes_last_until_the_scene_changes():
     with pytest.raises(ConfigError, match="distance"):
         RepeatConfig(distance=-1.0)
     env.close()
+
+
+def test_single_object_drops_a_grasp_whose_fingers_would_close_on_two_objects():
+    from envs.spaces import to_observation
+    from sim.primitives import box_asset, resting_pose
+
+    a, b = box_asset((0.03, 0.06, 0.05), name="a"), box_asset((0.03, 0.06, 0.05), name="b")
+    sim = Simulator([a, b], [resting_pose(a, (0.0, 0.0)), resting_pose(b, (0.06, 0.0))], FLOATING)
+    try:
+        obs = to_observation(sim.observe(), ())
+    finally:
+        sim.close()
+    # Straight down, closing along world x, fingertips 2 cm below the tops. One grasp on box a alone (open to
+    # 5 cm, both fingers in the 3 cm gaps beside it); one centred between the boxes, open to 10 cm: its
+    # fingers pass outside both boxes, so nothing is in their way, but both boxes are between them.
+    on_a = (R_DOWN, np.array([0.0, 0.0, 0.05]), 0.03)
+    across = (R_DOWN, np.array([0.03, 0.0, 0.05]), 0.09)
+    grasps = _rows(obs, [across, on_a])
+    config = ApproachFilterConfig(meshes=False, repeat_distance=0.0)
+    plain = ApproachFilter(Fixed(grasps), config, FLOATING)(obs)
+    np.testing.assert_allclose(plain.grasps.array, grasps.array)  # neither hand touches anything on its way in
+    single = ApproachFilter(Fixed(grasps), dataclasses.replace(config, single_object=True), FLOATING)(obs)
+    np.testing.assert_allclose(single.grasps.array, grasps.array[1:])
+    only_across = ApproachFilter(Fixed(grasps[:1]), dataclasses.replace(config, single_object=True), FLOATING)(obs)
+    assert len(only_across.grasps) == 0 and "1 would close on two objects" in only_across.reasons[0]

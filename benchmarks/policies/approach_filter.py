@@ -22,6 +22,9 @@ The wrapper, in order:
    with :func:`graspfom.grasp.approach_check.approach_collides`. Mesh points count only inside the hand
    shrunk by ``mesh_tolerance`` (a reconstruction a few millimetres too fat must not veto a tight grasp).
 
+   With ``single_object`` a grasp is also dropped when the space between its open fingers (what closing
+   sweeps, :func:`graspfom.grasp.approach_check.closing_box`) holds ``min_points`` or more observed points of
+   objects other than the one with most points there (instance mask): the hand would close on two objects.
 4. **repeats**: a grasp like one sent before, on a scene that has not changed around it (that attempt lifted
    and moved nothing), goes last (:mod:`benchmarks.policies.repeats`).
 
@@ -39,7 +42,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, replace
-from typing import Mapping
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -47,10 +50,11 @@ from benchmarks.policies.repeats import RepeatConfig, RepeatMemory
 from graspfom.overrides import apply_overrides, parse_switch
 from graspfom.errors import ConfigError
 from graspfom.grasp import GraspGroup
-from graspfom.grasp.approach_check import Obstacles, approach_below_plane, approach_collides, off_table
+from graspfom.grasp.approach_check import (Obstacles, approach_below_plane, approach_collides, closing_box,
+                                           off_table)
 from graspfom.grasp.reach import PANDA_REACH, ReachModel
 from graspfom.meshes import surface_points
-from graspfom.observation import camera_pose, scene_points, voxel_first
+from graspfom.observation import camera_pose, depth_to_points, scene_points, voxel_first
 from graspfom.policy import Policy, PolicyOutput
 from graspfom.validation import check_int, check_number
 from sim import SimConfig
@@ -88,6 +92,7 @@ class ApproachFilterConfig:
         grasps wider than the opening less 5 / 10 mm a side (the collisions left are mostly a fingertip's inner
         edge landing on a target wider than predicted) cleared 5.7 / 23.8 points less of each pile, with no
         fewer collisions.
+    single_object: also drop grasps whose closing fingers would take in points of a second object (step 3).
     voxel: voxel size of the downsampled scene cloud and mesh points [m].
     stride: pixel stride of the back-projected depth image.
     repeat_distance, repeat_angle_deg: step 4, a grasp this close [m] and this aligned [deg] to one sent
@@ -105,6 +110,7 @@ class ApproachFilterConfig:
     max_grasps: int = 50
     min_points: int = 3
     clearance: float = 0.003
+    single_object: bool = False
     voxel: float = 0.004
     stride: int = 2
     repeat_distance: float = 0.02
@@ -122,8 +128,9 @@ class ApproachFilterConfig:
                      high_inclusive=True)
         check_number("ApproachFilterConfig", "mesh_tolerance", self.mesh_tolerance, 0.0, 0.004, low_inclusive=True,
                      high_inclusive=True)
-        if not isinstance(self.meshes, bool):
-            raise ConfigError(f"ApproachFilterConfig.meshes must be a bool, got {self.meshes!r}")
+        for name in ("meshes", "single_object"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"ApproachFilterConfig.{name} must be a bool, got {getattr(self, name)!r}")
         RepeatConfig(distance=self.repeat_distance, angle_deg=self.repeat_angle_deg)  # validates both
 
 
@@ -191,12 +198,15 @@ class ApproachFilter:
         idx = idx[np.argsort(-scores[idx], kind="stable")]
         return grasps[idx].with_scores(scores[idx]), dropped
 
-    def collisions(self, grasps: GraspGroup, cloud: Obstacles, mesh_points: Obstacles
-                   ) -> tuple[np.ndarray, dict[str, int]]:
-        """Step 3: indices of the free grasps (best first, at most ``max_grasps``) and the counts dropped."""
+    def collisions(self, grasps: GraspGroup, cloud: Obstacles, mesh_points: Obstacles,
+                   objects: Sequence[Obstacles] = ()) -> tuple[np.ndarray, dict[str, int]]:
+        """Step 3: indices of the free grasps (best first, at most ``max_grasps``) and the counts dropped.
+
+        ``objects``: the observed points of each object, one :class:`Obstacles` per instance (``single_object``).
+        """
         cfg = self.config
         free: list[np.ndarray] = []
-        hit_scene = hit_mesh = untested = 0
+        hit_scene = hit_mesh = hit_two = untested = 0
         n_free = 0
         for lo in range(0, len(grasps), BATCH):
             if lo >= cfg.candidates or n_free >= cfg.max_grasps:
@@ -213,11 +223,16 @@ class ApproachFilter:
                                              min_points=cfg.mesh_min_points, clearance=-cfg.mesh_tolerance)
                 hit[rest[mesh_hit]] = True
                 hit_mesh += int(mesh_hit.sum())
+            if len(objects) > 1 and (~hit).any():
+                rest = np.nonzero(~hit)[0]
+                two = holds_two_objects(objects, batch[rest], self.open_margin, cfg.min_points)
+                hit[rest[two]] = True
+                hit_two += int(two.sum())
             free.append(idx[~hit])
             n_free += int((~hit).sum())
         kept = np.concatenate(free)[: cfg.max_grasps] if free else np.zeros(0, dtype=np.int64)
         return kept, {"collide with the observed scene": hit_scene, "collide with the predicted meshes": hit_mesh,
-                      "untested": untested}
+                      "would close on two objects": hit_two, "untested": untested}
 
     def __call__(self, obs: Mapping[str, np.ndarray]) -> PolicyOutput:
         out = self.inner(obs)
@@ -235,7 +250,8 @@ class ApproachFilter:
             meshes = [surface_points(m) for m in out.meshes.values()] if cfg.meshes else []
             mesh_points = np.concatenate(meshes) if meshes else np.zeros((0, 3))
             mesh_points = mesh_points[voxel_first(mesh_points, cfg.voxel)]
-            kept, hits = self.collisions(ranked, Obstacles(cloud), Obstacles(mesh_points))
+            objects = object_obstacles(obs, cfg.stride, cfg.voxel) if cfg.single_object else []
+            kept, hits = self.collisions(ranked, Obstacles(cloud), Obstacles(mesh_points), objects)
             dropped.update(hits)
         if len(kept):
             grasps, _ = self.repeats.rerank(obs, ranked[kept])
@@ -246,6 +262,31 @@ class ApproachFilter:
         reasons = dict(out.reasons)
         reasons[0] = f"approach filter: none of the {len(out.grasps)} proposed grasps is executable ({why})"
         return replace(out, grasps=GraspGroup(), reasons=reasons, timings=timings)
+
+
+def object_obstacles(obs: Mapping[str, np.ndarray], stride: int, voxel: float) -> list[Obstacles]:
+    """The observed points of each object of the instance mask (camera frame, pixel ``stride``, one point per
+    ``voxel``), one :class:`Obstacles` each."""
+    xyz = depth_to_points(obs["depth"], obs["intrinsics"])[::stride, ::stride]
+    depth = np.asarray(obs["depth"])[::stride, ::stride]
+    mask = np.asarray(obs["mask"])[::stride, ::stride]
+    valid = np.isfinite(depth) & (depth > 0) & (mask > 0)
+    out = []
+    for label in np.unique(mask[valid]):
+        pts = xyz[valid & (mask == label)]
+        out.append(Obstacles(pts[voxel_first(pts, voxel)]))
+    return out
+
+
+def holds_two_objects(objects: Sequence[Obstacles], grasps: GraspGroup, open_margin: float, min_points: int
+                      ) -> np.ndarray:
+    """(N,) bool: the closing box of a grasp holds ≥ ``min_points`` points of objects other than the one with
+    most points in it (``objects``: one point set per object, the grasps' frame)."""
+    if len(grasps) == 0 or len(objects) < 2:
+        return np.zeros(len(grasps), dtype=bool)
+    box = [closing_box(grasps, open_margin)]
+    counts = np.stack([o.counts_in(grasps, box) for o in objects], axis=1)  # (N, objects)
+    return counts.sum(axis=1) - counts.max(axis=1) >= max(int(min_points), 1)
 
 
 def split_filter_overrides(overrides: Mapping[str, str | bool]

@@ -11,7 +11,8 @@ on each side: the distance the hand must keep from everything on its way in.
 
 - :func:`approach_collides`: points (a scene cloud, object surface samples) inside the swept hand
   (:class:`Obstacles` indexes a cloud once for many tests);
-- :func:`approach_below_plane`: the swept hand reaching below a horizontal plane (the table top), exactly.
+- :func:`approach_below_plane`: the swept hand reaching below a horizontal plane (the table top), exactly;
+- :func:`closing_box`: the space between the open fingers, which closing sweeps (what the hand would hold).
 """
 
 from __future__ import annotations
@@ -50,6 +51,18 @@ def swept_boxes(grasps: GraspGroup, open_margin: float, pregrasp: float, gripper
     yield box(d - L - f - WRIST_LENGTH - pregrasp, d - L - f, -r * ones, r * ones, -r, r)
 
 
+def closing_box(grasps: GraspGroup, open_margin: float, gripper: GripperGeometry = DEFAULT_GRIPPER
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The space between the fingers open to min(width + ``open_margin``, max_opening), over their length and
+    height at the grasp (x ∈ [depth − finger_length, depth]): everything in it ends up in the closing hand.
+    ``(lo, hi)`` (N, 3) corners in each grasp's frame."""
+    L, h = gripper.finger_length, gripper.finger_height
+    d = grasps.depths
+    half = np.minimum(grasps.widths + open_margin, gripper.max_opening) / 2
+    ones = np.ones(len(d))
+    return (np.stack([d - L, -half, -h / 2 * ones], axis=1), np.stack([d, half, h / 2 * ones], axis=1))
+
+
 class Obstacles:
     """Points (a scene cloud, mesh surface samples; one frame) indexed once for many swept-hand tests.
 
@@ -72,17 +85,24 @@ class Obstacles:
         into its frame, ``chunk`` grasps at a time; grasps that share their origin (the candidates of one
         label point) share one query.
         """
+        boxes = list(swept_boxes(grasps, open_margin, pregrasp, gripper, clearance))
+        return self.counts_in(grasps, boxes, chunk)
+
+    def counts_in(self, grasps: GraspGroup, boxes: list[tuple[np.ndarray, np.ndarray]], chunk: int = 64
+                  ) -> np.ndarray:
+        """(N,) number of points strictly inside any of ``boxes`` (``(lo, hi)`` (N, 3) corners in each grasp's
+        frame, as :func:`swept_boxes` and :func:`closing_box` give them)."""
         n = len(grasps)
         out = np.zeros(n, dtype=np.int64)
         if n == 0 or self.tree is None:
             return out
         _, first, inverse = np.unique(grasps.translations, axis=0, return_index=True, return_inverse=True)
         if len(first) * 2 <= n:
-            return self._counts_by_origin(grasps, first, inverse.reshape(-1), open_margin, pregrasp, gripper,
-                                          clearance)
+            return self._counts_by_origin(grasps, first, inverse.reshape(-1), boxes)
         for s in range(0, n, chunk):
             g = grasps[s : s + chunk]
-            boxes, centres, radii = _bounds(g, open_margin, pregrasp, gripper, clearance)
+            part = [(lo[s : s + chunk], hi[s : s + chunk]) for lo, hi in boxes]
+            centres, radii = _bounds(g, part)
             near = self.tree.query_ball_point(centres, radii, return_sorted=False)
             sizes = np.fromiter(map(len, near), dtype=np.int64, count=len(g))
             if sizes.sum() == 0:
@@ -91,14 +111,14 @@ class Obstacles:
             owner = np.repeat(np.arange(len(g)), sizes)
             local = np.einsum("mi,mij->mj", self.points[idx] - g.translations[owner], g.rotations[owner])
             inside = np.zeros(len(idx), dtype=bool)
-            for b_lo, b_hi in boxes:
+            for b_lo, b_hi in part:
                 inside |= np.all((local > b_lo[owner]) & (local < b_hi[owner]), axis=1)
             out[s : s + len(g)] = np.bincount(owner[inside], minlength=len(g))
         return out
 
-    def _counts_by_origin(self, grasps: GraspGroup, first: np.ndarray, inverse: np.ndarray, open_margin: float,
-                          pregrasp: float, gripper: GripperGeometry, clearance: float) -> np.ndarray:
-        boxes, centres, radii = _bounds(grasps, open_margin, pregrasp, gripper, clearance)
+    def _counts_by_origin(self, grasps: GraspGroup, first: np.ndarray, inverse: np.ndarray,
+                          boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        centres, radii = _bounds(grasps, boxes)
         t, R = grasps.translations, grasps.rotations
         reach = np.zeros(len(first))
         np.maximum.at(reach, inverse, np.linalg.norm(centres - t, axis=1) + radii)
@@ -120,14 +140,12 @@ class Obstacles:
         return out
 
 
-def _bounds(grasps: GraspGroup, open_margin: float, pregrasp: float, gripper: GripperGeometry, clearance: float
-            ) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray, np.ndarray]:
-    """The swept boxes, and the centre and radius of a sphere around each grasp's swept hand (grasps' frame)."""
-    boxes = list(swept_boxes(grasps, open_margin, pregrasp, gripper, clearance))
-    lo = np.min([b[0] for b in boxes], axis=0)  # (N, 3) the swept hand's bounding box, grasp frame
+def _bounds(grasps: GraspGroup, boxes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """The centre (camera frame) and radius of a sphere around each grasp's ``boxes`` (given in its frame)."""
+    lo = np.min([b[0] for b in boxes], axis=0)  # (N, 3) the boxes' bounding box, grasp frame
     hi = np.max([b[1] for b in boxes], axis=0)
     centres = grasps.translations + np.einsum("nij,nj->ni", grasps.rotations, (lo + hi) / 2)
-    return boxes, centres, np.linalg.norm(hi - lo, axis=1) / 2
+    return centres, np.linalg.norm(hi - lo, axis=1) / 2
 
 
 def approach_collides(points: npt.ArrayLike | Obstacles, grasps: GraspGroup, open_margin: float, pregrasp: float,
