@@ -313,3 +313,31 @@ def test_single_object_drops_a_grasp_whose_fingers_would_close_on_two_objects():
     np.testing.assert_allclose(single.grasps.array, grasps.array[1:])
     only_across = ApproachFilter(Fixed(grasps[:1]), dataclasses.replace(config, single_object=True), FLOATING)(obs)
     assert len(only_across.grasps) == 0 and "1 would close on two objects" in only_across.reasons[0]
+
+
+def test_deepen_takes_the_deepest_free_depth_above_the_table():
+    from envs.spaces import to_observation
+    from sim.primitives import box_asset, resting_pose
+
+    tall, low = box_asset((0.03, 0.06, 0.05), name="tall"), box_asset((0.03, 0.06, 0.02), name="low")
+    sim = Simulator([tall, low], [resting_pose(tall, (0.0, 0.0)), resting_pose(low, (0.0, 0.15))], FLOATING)
+    try:
+        obs = to_observation(sim.observe(), ())
+    finally:
+        sim.close()
+    # Straight down across the 3 cm side of each box, grasp points at the top faces, 1 cm deep as proposed.
+    on_tall = (R_DOWN, np.array([0.0, 0.0, 0.05]), 0.03)
+    on_low = (R_DOWN, np.array([0.0, 0.15, 0.021]), 0.03)  # 1 mm above the top face: 2 cm deeper ends 1 mm up
+    poses = [on_tall, on_low]
+    grasps = GraspGroup.from_poses(np.stack([p[0] for p in poses]), np.stack([p[1] for p in poses]), [0.03, 0.03],
+                                   depths=[0.01, 0.01], scores=[0.9, 0.8]).transformed(invert_transform(obs["T_world_cam"]))
+    config = ApproachFilterConfig(meshes=False, repeat_distance=0.0)
+    kept = ApproachFilter(Fixed(grasps), config, FLOATING)(obs).grasps
+    np.testing.assert_allclose(kept.depths, [0.01, 0.01])  # off by default: the proposed depths
+    deep = ApproachFilter(Fixed(grasps), dataclasses.replace(config, deepen=0.03), FLOATING)(obs).grasps
+    # The tall box's fingers go the whole 3 cm further down its sides; the low box's stop where the fingertips
+    # would go below the table top (2 cm); nothing else in the rows changes.
+    np.testing.assert_allclose(deep.depths, [0.04, 0.02])
+    np.testing.assert_allclose(np.delete(deep.array, 3, axis=1), np.delete(grasps.array, 3, axis=1))
+    capped = ApproachFilter(Fixed(grasps), dataclasses.replace(config, deepen=0.03, max_depth=0.03), FLOATING)(obs)
+    np.testing.assert_allclose(capped.grasps.depths, [0.03, 0.02])

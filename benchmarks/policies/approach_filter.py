@@ -25,6 +25,8 @@ The wrapper, in order:
    With ``single_object`` a grasp is also dropped when the space between its open fingers (what closing
    sweeps, :func:`graspfom.grasp.approach_check.closing_box`) holds ``min_points`` or more observed points of
    objects other than the one with most points there (instance mask): the hand would close on two objects.
+   With ``deepen`` > 0 each surviving grasp is then tried deeper, deepest first in 1 cm steps up to ``deepen``
+   more (and at most ``max_depth``), and takes the deepest depth at which it passes every test of steps 2–3.
 4. **repeats**: a grasp like one sent before, on a scene that has not changed around it (that attempt lifted
    and moved nothing), goes last (:mod:`benchmarks.policies.repeats`).
 
@@ -93,6 +95,8 @@ class ApproachFilterConfig:
         edge landing on a target wider than predicted) cleared 5.7 / 23.8 points less of each pile, with no
         fewer collisions.
     single_object: also drop grasps whose closing fingers would take in points of a second object (step 3).
+    deepen: how much deeper [m] each surviving grasp is tried (1 cm steps; 0: the depths stay as proposed).
+    max_depth: the deepest a grasp is made by ``deepen`` [m] (GraspNet's deepest label, 4 cm).
     voxel: voxel size of the downsampled scene cloud and mesh points [m].
     stride: pixel stride of the back-projected depth image.
     repeat_distance, repeat_angle_deg: step 4, a grasp this close [m] and this aligned [deg] to one sent
@@ -111,6 +115,8 @@ class ApproachFilterConfig:
     min_points: int = 3
     clearance: float = 0.003
     single_object: bool = False
+    deepen: float = 0.0
+    max_depth: float = 0.04
     voxel: float = 0.004
     stride: int = 2
     repeat_distance: float = 0.02
@@ -126,6 +132,8 @@ class ApproachFilterConfig:
         check_number("ApproachFilterConfig", "table_clearance", self.table_clearance, -0.05, 0.05)
         check_number("ApproachFilterConfig", "clearance", self.clearance, 0.0, 0.02, low_inclusive=True,
                      high_inclusive=True)
+        check_number("ApproachFilterConfig", "deepen", self.deepen, 0.0, 0.04, low_inclusive=True, high_inclusive=True)
+        check_number("ApproachFilterConfig", "max_depth", self.max_depth, 0.0, 0.06, high_inclusive=True)
         check_number("ApproachFilterConfig", "mesh_tolerance", self.mesh_tolerance, 0.0, 0.004, low_inclusive=True,
                      high_inclusive=True)
         for name in ("meshes", "single_object"):
@@ -198,6 +206,28 @@ class ApproachFilter:
         idx = idx[np.argsort(-scores[idx], kind="stable")]
         return grasps[idx].with_scores(scores[idx]), dropped
 
+    def blocked(self, grasps: GraspGroup, cloud: Obstacles, mesh_points: Obstacles,
+                objects: Sequence[Obstacles] = ()) -> tuple[np.ndarray, dict[str, int]]:
+        """(N,) bool: the grasp fails a test of step 3 (observed scene, predicted meshes, a second object between
+        the fingers with ``single_object``), and how many each test caught (each grasp counts once, first test)."""
+        cfg = self.config
+        hit = approach_collides(cloud, grasps, self.open_margin, self.pregrasp_distance, min_points=cfg.min_points,
+                                clearance=cfg.clearance)
+        counts = {"collide with the observed scene": int(hit.sum()), "collide with the predicted meshes": 0,
+                  "would close on two objects": 0}
+        if len(mesh_points) and (~hit).any():
+            rest = np.nonzero(~hit)[0]
+            mesh_hit = approach_collides(mesh_points, grasps[rest], self.open_margin, self.pregrasp_distance,
+                                         min_points=cfg.mesh_min_points, clearance=-cfg.mesh_tolerance)
+            hit[rest[mesh_hit]] = True
+            counts["collide with the predicted meshes"] = int(mesh_hit.sum())
+        if cfg.single_object and len(objects) > 1 and (~hit).any():
+            rest = np.nonzero(~hit)[0]
+            two = holds_two_objects(objects, grasps[rest], self.open_margin, cfg.min_points)
+            hit[rest[two]] = True
+            counts["would close on two objects"] = int(two.sum())
+        return hit, counts
+
     def collisions(self, grasps: GraspGroup, cloud: Obstacles, mesh_points: Obstacles,
                    objects: Sequence[Obstacles] = ()) -> tuple[np.ndarray, dict[str, int]]:
         """Step 3: indices of the free grasps (best first, at most ``max_grasps``) and the counts dropped.
@@ -206,33 +236,41 @@ class ApproachFilter:
         """
         cfg = self.config
         free: list[np.ndarray] = []
-        hit_scene = hit_mesh = hit_two = untested = 0
+        dropped = {"collide with the observed scene": 0, "collide with the predicted meshes": 0,
+                   "would close on two objects": 0, "untested": 0}
         n_free = 0
         for lo in range(0, len(grasps), BATCH):
             if lo >= cfg.candidates or n_free >= cfg.max_grasps:
-                untested = len(grasps) - lo
+                dropped["untested"] = len(grasps) - lo
                 break
             idx = np.arange(lo, min(lo + BATCH, len(grasps), cfg.candidates))
-            batch = grasps[idx]
-            hit = approach_collides(cloud, batch, self.open_margin, self.pregrasp_distance, min_points=cfg.min_points,
-                                    clearance=cfg.clearance)
-            hit_scene += int(hit.sum())
-            if len(mesh_points) and (~hit).any():
-                rest = np.nonzero(~hit)[0]
-                mesh_hit = approach_collides(mesh_points, batch[rest], self.open_margin, self.pregrasp_distance,
-                                             min_points=cfg.mesh_min_points, clearance=-cfg.mesh_tolerance)
-                hit[rest[mesh_hit]] = True
-                hit_mesh += int(mesh_hit.sum())
-            if len(objects) > 1 and (~hit).any():
-                rest = np.nonzero(~hit)[0]
-                two = holds_two_objects(objects, batch[rest], self.open_margin, cfg.min_points)
-                hit[rest[two]] = True
-                hit_two += int(two.sum())
+            hit, counts = self.blocked(grasps[idx], cloud, mesh_points, objects)
+            for what, n in counts.items():
+                dropped[what] += n
             free.append(idx[~hit])
             n_free += int((~hit).sum())
         kept = np.concatenate(free)[: cfg.max_grasps] if free else np.zeros(0, dtype=np.int64)
-        return kept, {"collide with the observed scene": hit_scene, "collide with the predicted meshes": hit_mesh,
-                      "would close on two objects": hit_two, "untested": untested}
+        return kept, dropped
+
+    def deepened(self, grasps: GraspGroup, T_world_cam: np.ndarray, cloud: Obstacles, mesh_points: Obstacles,
+                 objects: Sequence[Obstacles] = ()) -> GraspGroup:
+        """Step 3's ``deepen``: each grasp at the deepest depth (its own + 1 cm steps up to ``deepen``, at most
+        ``max_depth``) at which it passes the table test and :meth:`blocked`; rows otherwise unchanged."""
+        cfg = self.config
+        depths = grasps.depths.copy()
+        done = np.zeros(len(grasps), dtype=bool)
+        for extra in np.round(np.arange(round(cfg.deepen / 0.01), 0, -1) * 0.01, 6):
+            todo = np.nonzero(~done & (depths + extra <= cfg.max_depth + 1e-9))[0]
+            if len(todo) == 0:
+                continue
+            trial = grasps[todo].with_depths(depths[todo] + extra)
+            below = approach_below_plane(trial.transformed(T_world_cam), self.open_margin, self.pregrasp_distance,
+                                         clearance=-cfg.table_clearance)
+            hit, _ = self.blocked(trial, cloud, mesh_points, objects)
+            ok = ~(below | hit)
+            depths[todo[ok]] += extra
+            done[todo[ok]] = True
+        return grasps.with_depths(depths)
 
     def __call__(self, obs: Mapping[str, np.ndarray]) -> PolicyOutput:
         out = self.inner(obs)
@@ -251,10 +289,14 @@ class ApproachFilter:
             mesh_points = np.concatenate(meshes) if meshes else np.zeros((0, 3))
             mesh_points = mesh_points[voxel_first(mesh_points, cfg.voxel)]
             objects = object_obstacles(obs, cfg.stride, cfg.voxel) if cfg.single_object else []
-            kept, hits = self.collisions(ranked, Obstacles(cloud), Obstacles(mesh_points), objects)
+            cloud, mesh_points = Obstacles(cloud), Obstacles(mesh_points)
+            kept, hits = self.collisions(ranked, cloud, mesh_points, objects)
             dropped.update(hits)
         if len(kept):
-            grasps, _ = self.repeats.rerank(obs, ranked[kept])
+            survivors = ranked[kept]
+            if cfg.deepen > 0:
+                survivors = self.deepened(survivors, T_world_cam, cloud, mesh_points, objects)
+            grasps, _ = self.repeats.rerank(obs, survivors)
             timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
             return replace(out, grasps=grasps, timings=timings)
         timings = dict(out.timings, approach_filter=time.perf_counter() - t0)

@@ -195,6 +195,9 @@ class GraspGroup:
     def with_scores(self, scores: npt.ArrayLike) -> "GraspGroup":
         return self._with("score", np.broadcast_to(scores, (len(self),)))
 
+    def with_depths(self, depths: npt.ArrayLike) -> "GraspGroup":
+        return self._with("depth", np.broadcast_to(depths, (len(self),)))
+
     def with_object_ids(self, object_ids: npt.ArrayLike) -> "GraspGroup":
         return self._with("object_id", np.broadcast_to(object_ids, (len(self),)))
 
