@@ -306,9 +306,10 @@ def test_single_object_drops_a_grasp_whose_fingers_would_close_on_two_objects():
     on_a = (R_DOWN, np.array([0.0, 0.0, 0.05]), 0.03)
     across = (R_DOWN, np.array([0.03, 0.0, 0.05]), 0.09)
     grasps = _rows(obs, [across, on_a])
-    config = ApproachFilterConfig(meshes=False, repeat_distance=0.0)
+    config = ApproachFilterConfig(meshes=False, repeat_distance=0.0, single_object=False)
     plain = ApproachFilter(Fixed(grasps), config, FLOATING)(obs)
     np.testing.assert_allclose(plain.grasps.array, grasps.array)  # neither hand touches anything on its way in
+    assert ApproachFilterConfig().single_object  # on by default
     single = ApproachFilter(Fixed(grasps), dataclasses.replace(config, single_object=True), FLOATING)(obs)
     np.testing.assert_allclose(single.grasps.array, grasps.array[1:])
     only_across = ApproachFilter(Fixed(grasps[:1]), dataclasses.replace(config, single_object=True), FLOATING)(obs)

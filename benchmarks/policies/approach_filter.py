@@ -22,7 +22,7 @@ The wrapper, in order:
    with :func:`graspfom.grasp.approach_check.approach_collides`. Mesh points count only inside the hand
    shrunk by ``mesh_tolerance`` (a reconstruction a few millimetres too fat must not veto a tight grasp).
 
-   With ``single_object`` a grasp is also dropped when the space between its open fingers (what closing
+   With ``single_object`` (default) a grasp is also dropped when the space between its open fingers (what closing
    sweeps, :func:`graspfom.grasp.approach_check.closing_box`) holds ``min_points`` or more observed points of
    objects other than the one with most points there (instance mask): the hand would close on two objects.
    With ``deepen`` > 0 each surviving grasp is then tried deeper, deepest first in 1 cm steps up to ``deepen``
@@ -94,7 +94,9 @@ class ApproachFilterConfig:
         grasps wider than the opening less 5 / 10 mm a side (the collisions left are mostly a fingertip's inner
         edge landing on a target wider than predicted) cleared 5.7 / 23.8 points less of each pile, with no
         fewer collisions.
-    single_object: also drop grasps whose closing fingers would take in points of a second object (step 3).
+    single_object: also drop grasps whose closing fingers would take in points of a second object (step 3). On
+        200 paired episodes of Clutter-v0: GraspFoM's `multiple` lifts 48 → 36, GSR 78.5 → 79.6 %, cleared
+        +1.5 points [+0.2, +3.1]; antipodal unchanged (cleared +0.4 [−0.7, +1.5]).
     deepen: how much deeper [m] each surviving grasp is tried (1 cm steps; 0: the depths stay as proposed).
     max_depth: the deepest a grasp is made by ``deepen`` [m] (GraspNet's deepest label, 4 cm).
     voxel: voxel size of the downsampled scene cloud and mesh points [m].
@@ -114,7 +116,7 @@ class ApproachFilterConfig:
     max_grasps: int = 50
     min_points: int = 3
     clearance: float = 0.003
-    single_object: bool = False
+    single_object: bool = True
     deepen: float = 0.0
     max_depth: float = 0.04
     voxel: float = 0.004
