@@ -97,7 +97,9 @@ class ApproachFilterConfig:
     single_object: also drop grasps whose closing fingers would take in points of a second object (step 3). On
         200 paired episodes of Clutter-v0: GraspFoM's `multiple` lifts 48 → 36, GSR 78.5 → 79.6 %, cleared
         +1.5 points [+0.2, +3.1]; antipodal unchanged (cleared +0.4 [−0.7, +1.5]).
-    deepen: how much deeper [m] each surviving grasp is tried (1 cm steps; 0: the depths stay as proposed).
+    deepen: how much deeper [m] each surviving grasp is tried (1 cm steps; 0: the depths stay as proposed). 3 cm,
+        200 paired Clutter-v0 episodes: the shipped GraspFoM unchanged (cleared −0.1 [−2.1, +2.1], collisions
+        70 → 80), a from-scratch 4000-view model that slips +3.0 [+0.3, +5.9] (slips 121 → 83); off by default.
     max_depth: the deepest a grasp is made by ``deepen`` [m] (GraspNet's deepest label, 4 cm).
     voxel: voxel size of the downsampled scene cloud and mesh points [m].
     stride: pixel stride of the back-projected depth image.
