@@ -290,16 +290,21 @@ def test_a_grasp_sent_on_an_unchanged_scene_goes_last_until_the_scene_changes():
     env.close()
 
 
-def test_single_object_drops_a_grasp_whose_fingers_would_close_on_two_objects():
+def _boxes_observed(boxes):
+    """The env-style observation of upright boxes ``(extents, xy)`` on the table (floating hand parked)."""
     from envs.spaces import to_observation
     from sim.primitives import box_asset, resting_pose
 
-    a, b = box_asset((0.03, 0.06, 0.05), name="a"), box_asset((0.03, 0.06, 0.05), name="b")
-    sim = Simulator([a, b], [resting_pose(a, (0.0, 0.0)), resting_pose(b, (0.06, 0.0))], FLOATING)
+    assets = [box_asset(extents, name=f"box{i}") for i, (extents, _) in enumerate(boxes)]
+    sim = Simulator(assets, [resting_pose(a, xy) for a, (_, xy) in zip(assets, boxes)], FLOATING)
     try:
-        obs = to_observation(sim.observe(), ())
+        return to_observation(sim.observe(), ())
     finally:
         sim.close()
+
+
+def test_single_object_drops_a_grasp_whose_fingers_would_close_on_two_objects():
+    obs = _boxes_observed([((0.03, 0.06, 0.05), (0.0, 0.0)), ((0.03, 0.06, 0.05), (0.06, 0.0))])
     # Straight down, closing along world x, fingertips 2 cm below the tops. One grasp on box a alone (open to
     # 5 cm, both fingers in the 3 cm gaps beside it); one centred between the boxes, open to 10 cm: its
     # fingers pass outside both boxes, so nothing is in their way, but both boxes are between them.
@@ -317,15 +322,7 @@ def test_single_object_drops_a_grasp_whose_fingers_would_close_on_two_objects():
 
 
 def test_deepen_takes_the_deepest_free_depth_above_the_table():
-    from envs.spaces import to_observation
-    from sim.primitives import box_asset, resting_pose
-
-    tall, low = box_asset((0.03, 0.06, 0.05), name="tall"), box_asset((0.03, 0.06, 0.02), name="low")
-    sim = Simulator([tall, low], [resting_pose(tall, (0.0, 0.0)), resting_pose(low, (0.0, 0.15))], FLOATING)
-    try:
-        obs = to_observation(sim.observe(), ())
-    finally:
-        sim.close()
+    obs = _boxes_observed([((0.03, 0.06, 0.05), (0.0, 0.0)), ((0.03, 0.06, 0.02), (0.0, 0.15))])  # tall, low
     # Straight down across the 3 cm side of each box, grasp points at the top faces, 1 cm deep as proposed.
     on_tall = (R_DOWN, np.array([0.0, 0.0, 0.05]), 0.03)
     on_low = (R_DOWN, np.array([0.0, 0.15, 0.021]), 0.03)  # 1 mm above the top face: 2 cm deeper ends 1 mm up
