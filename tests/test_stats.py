@@ -33,6 +33,20 @@ def test_mcnemar_exact_known_values():
     assert mcnemar_exact(7, 2) == pytest.approx(0.1796875)
 
 
+@pytest.mark.parametrize("a,b", [(23, 12), (31, 15), (500, 430), (3000, 2900), (2000, 0)])
+def test_mcnemar_and_wilson_agree_with_scipy_at_any_size(a, b):
+    from scipy import stats  # the reference; the module itself does without scipy
+
+    assert mcnemar_exact(a, b) == pytest.approx(min(1.0, 2 * stats.binom.cdf(min(a, b), a + b, 0.5)), rel=1e-12,
+                                                abs=1e-300)
+    z = stats.norm.ppf(0.975)
+    n, k = a + b, a
+    centre = (k + z**2 / 2) / (n + z**2)
+    half = z * np.sqrt(k * (n - k) / n + z**2 / 4) / (n + z**2)
+    interval = wilson_interval(k, n)
+    assert (interval.low, interval.high) == pytest.approx((centre - half, centre + half), rel=1e-12)
+
+
 def test_paired_difference_detects_a_real_gap_and_not_a_null_one():
     rng = np.random.default_rng(0)
     a = np.ones(60)

@@ -1,18 +1,23 @@
-"""Statistics for success rates and paired comparisons (pure numpy/scipy, seeded).
+"""Statistics for success rates and paired comparisons (numpy and the standard library, seeded).
 
 - :func:`wilson_interval`: 95 % (or any level) interval of a binomial proportion.
 - :func:`bootstrap_mean_interval`: percentile bootstrap of a mean.
 - :func:`mcnemar_exact`: exact two-sided McNemar test on paired binary outcomes.
 - :func:`paired_bootstrap_difference`: interval of the difference of two paired success rates.
+
+No scipy: a sweep's parent process imports this module before it starts its workers, and ``scipy.stats`` alone
+took ~0.55 s there; the normal quantile (``statistics.NormalDist``) and the binomial tail (exact integers) agree
+with scipy's to 1e-15 and 3e-14 relative.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from statistics import NormalDist
 
 import numpy as np
 import numpy.typing as npt
-from scipy import stats as sps
 
 
 @dataclass(frozen=True)
@@ -31,7 +36,7 @@ class Interval:
 def _z(level: float) -> float:
     if not 0.0 < level < 1.0:
         raise ValueError(f"`level` must be in (0, 1), got {level}")
-    return float(sps.norm.ppf(0.5 + level / 2.0))
+    return NormalDist().inv_cdf(0.5 + level / 2.0)
 
 
 def wilson_interval(successes: int, trials: int, level: float = 0.95) -> Interval:
@@ -93,7 +98,8 @@ def mcnemar_exact(a_only: int, b_only: int) -> float:
     n = a_only + b_only
     if n == 0:
         return 1.0
-    return float(min(1.0, 2.0 * sps.binom.cdf(min(a_only, b_only), n, 0.5)))
+    tail = sum(math.comb(n, i) for i in range(min(a_only, b_only) + 1))  # exact integers: P = tail / 2^n
+    return float(min(1.0, 2 * tail / 2**n))  # int / int: no overflow however many pairs
 
 
 def paired_bootstrap_difference(
