@@ -120,11 +120,23 @@ def object_clouds(
     return clouds
 
 
-def scene_points(obs: Mapping[str, np.ndarray], stride: int = 2) -> np.ndarray:
-    """(M, 3) camera-frame points of every valid pixel (table included), on a pixel stride."""
+def _strided_points(obs: Mapping[str, np.ndarray], stride: int) -> tuple[np.ndarray, np.ndarray]:
+    """(H', W', 3) back-projected pixels on a pixel stride and (H', W') bool: which have a valid depth."""
     xyz = depth_to_points(obs["depth"], obs["intrinsics"])[::stride, ::stride]
     d = np.asarray(obs["depth"])[::stride, ::stride]
-    return xyz[np.isfinite(d) & (d > 0)]
+    return xyz, np.isfinite(d) & (d > 0)
+
+
+def scene_points(obs: Mapping[str, np.ndarray], stride: int = 2) -> np.ndarray:
+    """(M, 3) camera-frame points of every valid pixel (table included), on a pixel stride."""
+    xyz, valid = _strided_points(obs, stride)
+    return xyz[valid]
+
+
+def labelled_scene_points(obs: Mapping[str, np.ndarray], stride: int = 2) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`scene_points` and (M,) the instance-mask value of each (0: table or background)."""
+    xyz, valid = _strided_points(obs, stride)
+    return xyz[valid], np.asarray(obs["mask"])[::stride, ::stride][valid]
 
 
 def camera_pose(obs: Mapping[str, np.ndarray]) -> np.ndarray:

@@ -56,7 +56,7 @@ from graspfom.grasp.approach_check import (Obstacles, approach_below_plane, appr
                                            off_table)
 from graspfom.grasp.reach import PANDA_REACH, ReachModel
 from graspfom.meshes import surface_points
-from graspfom.observation import camera_pose, depth_to_points, scene_points, voxel_first
+from graspfom.observation import camera_pose, labelled_scene_points, voxel_first
 from graspfom.policy import Policy, PolicyOutput
 from graspfom.validation import check_int, check_number
 from sim import SimConfig
@@ -67,6 +67,8 @@ DEPRECATED_SWITCH = "sweep_filter"
 FIELD_PREFIX = SWITCH + "."
 #: Grasps collision-tested per batch.
 BATCH = 64
+#: What :meth:`ApproachFilter.blocked` counts, in the order the no-grasp reason lists them.
+BLOCK_REASONS = ("collide with the observed scene", "collide with the predicted meshes", "would close on two objects")
 
 
 #: The old fixed reach limit: the largest angle between an approach and world −z [deg] that the arm beside the
@@ -202,13 +204,18 @@ class ApproachFilter:
             steep = keep & (-world.approaches[:, 2] < np.cos(np.deg2rad(cfg.max_tilt_deg)))
             dropped[f"approach more than {cfg.max_tilt_deg}° from vertical"] = int(steep.sum())
             keep &= ~steep
-        below = keep & approach_below_plane(world, self.open_margin, self.pregrasp_distance,
-                                            clearance=-cfg.table_clearance)
+        below = keep & self.below_table(world)
         dropped["below the table top"] = int(below.sum())
         keep &= ~below
         idx = np.nonzero(keep)[0]
         idx = idx[np.argsort(-scores[idx], kind="stable")]
         return grasps[idx].with_scores(scores[idx]), dropped
+
+    def below_table(self, world: GraspGroup) -> np.ndarray:
+        """(N,) bool: the swept hand of each grasp (world frame) dips below the table top by more than
+        ``table_clearance`` (step 2)."""
+        return approach_below_plane(world, self.open_margin, self.pregrasp_distance,
+                                    clearance=-self.config.table_clearance)
 
     def blocked(self, grasps: GraspGroup, cloud: Obstacles, mesh_points: Obstacles,
                 objects: Sequence[Obstacles] = ()) -> tuple[np.ndarray, dict[str, int]]:
@@ -217,19 +224,20 @@ class ApproachFilter:
         cfg = self.config
         hit = approach_collides(cloud, grasps, self.open_margin, self.pregrasp_distance, min_points=cfg.min_points,
                                 clearance=cfg.clearance)
-        counts = {"collide with the observed scene": int(hit.sum()), "collide with the predicted meshes": 0,
-                  "would close on two objects": 0}
+        scene, meshes, two = BLOCK_REASONS
+        counts = dict.fromkeys(BLOCK_REASONS, 0)
+        counts[scene] = int(hit.sum())
         if len(mesh_points) and (~hit).any():
             rest = np.nonzero(~hit)[0]
             mesh_hit = approach_collides(mesh_points, grasps[rest], self.open_margin, self.pregrasp_distance,
                                          min_points=cfg.mesh_min_points, clearance=-cfg.mesh_tolerance)
             hit[rest[mesh_hit]] = True
-            counts["collide with the predicted meshes"] = int(mesh_hit.sum())
-        if cfg.single_object and len(objects) > 1 and (~hit).any():
+            counts[meshes] = int(mesh_hit.sum())
+        if cfg.single_object and (~hit).any():
             rest = np.nonzero(~hit)[0]
-            two = holds_two_objects(objects, grasps[rest], self.open_margin, cfg.min_points)
-            hit[rest[two]] = True
-            counts["would close on two objects"] = int(two.sum())
+            held = holds_two_objects(objects, grasps[rest], self.open_margin, cfg.min_points)
+            hit[rest[held]] = True
+            counts[two] = int(held.sum())
         return hit, counts
 
     def collisions(self, grasps: GraspGroup, cloud: Obstacles, mesh_points: Obstacles,
@@ -240,8 +248,7 @@ class ApproachFilter:
         """
         cfg = self.config
         free: list[np.ndarray] = []
-        dropped = {"collide with the observed scene": 0, "collide with the predicted meshes": 0,
-                   "would close on two objects": 0, "untested": 0}
+        dropped = dict.fromkeys((*BLOCK_REASONS, "untested"), 0)
         n_free = 0
         for lo in range(0, len(grasps), BATCH):
             if lo >= cfg.candidates or n_free >= cfg.max_grasps:
@@ -268,10 +275,8 @@ class ApproachFilter:
             if len(todo) == 0:
                 continue
             trial = grasps[todo].with_depths(depths[todo] + extra)
-            below = approach_below_plane(trial.transformed(T_world_cam), self.open_margin, self.pregrasp_distance,
-                                         clearance=-cfg.table_clearance)
             hit, _ = self.blocked(trial, cloud, mesh_points, objects)
-            ok = ~(below | hit)
+            ok = ~(self.below_table(trial.transformed(T_world_cam)) | hit)
             depths[todo[ok]] += extra
             done[todo[ok]] = True
         return grasps.with_depths(depths)
@@ -286,13 +291,13 @@ class ApproachFilter:
         ranked, dropped = self.rank(out.grasps, T_world_cam)
         kept = np.zeros(0, dtype=np.int64)
         if len(ranked):  # the clouds are only needed when some grasp passed the first tests
-            cloud = scene_points(obs, stride=cfg.stride)
+            cloud, labels = labelled_scene_points(obs, stride=cfg.stride)
+            objects = object_obstacles(cloud, labels, cfg.voxel) if cfg.single_object else []
             cloud = cloud[voxel_first(cloud, cfg.voxel)]
             cloud = cloud[off_table(cloud, T_world_cam)]  # the table is tested exactly (rank)
             meshes = [surface_points(m) for m in out.meshes.values()] if cfg.meshes else []
             mesh_points = np.concatenate(meshes) if meshes else np.zeros((0, 3))
             mesh_points = mesh_points[voxel_first(mesh_points, cfg.voxel)]
-            objects = object_obstacles(obs, cfg.stride, cfg.voxel) if cfg.single_object else []
             cloud, mesh_points = Obstacles(cloud), Obstacles(mesh_points)
             kept, hits = self.collisions(ranked, cloud, mesh_points, objects)
             dropped.update(hits)
@@ -310,16 +315,12 @@ class ApproachFilter:
         return replace(out, grasps=GraspGroup(), reasons=reasons, timings=timings)
 
 
-def object_obstacles(obs: Mapping[str, np.ndarray], stride: int, voxel: float) -> list[Obstacles]:
-    """The observed points of each object of the instance mask (camera frame, pixel ``stride``, one point per
-    ``voxel``), one :class:`Obstacles` each."""
-    xyz = depth_to_points(obs["depth"], obs["intrinsics"])[::stride, ::stride]
-    depth = np.asarray(obs["depth"])[::stride, ::stride]
-    mask = np.asarray(obs["mask"])[::stride, ::stride]
-    valid = np.isfinite(depth) & (depth > 0) & (mask > 0)
+def object_obstacles(points: np.ndarray, labels: np.ndarray, voxel: float) -> list[Obstacles]:
+    """One :class:`Obstacles` per object of the instance mask: its observed points (``points`` with their mask
+    ``labels``, :func:`graspfom.observation.labelled_scene_points`), one per ``voxel``."""
     out = []
-    for label in np.unique(mask[valid]):
-        pts = xyz[valid & (mask == label)]
+    for label in np.unique(labels[labels > 0]):
+        pts = points[labels == label]
         out.append(Obstacles(pts[voxel_first(pts, voxel)]))
     return out
 
