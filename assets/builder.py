@@ -21,7 +21,7 @@ from assets.cache import load_npz
 from assets.errors import DecompositionError, MeshError
 from assets.hulls import CoacdParams, HullResult, cached_hulls, hull_key, unpack_parts
 from assets.mesh import load_mesh
-from assets.physics import DEFAULT_DENSITY, DEFAULT_FRICTION, mass_properties
+from assets.physics import DEFAULT_DENSITY, DEFAULT_FRICTION, cached_mass_properties
 from assets.types import MeshData, ObjectAsset
 from graspfom.errors import CacheError
 
@@ -151,7 +151,8 @@ def build_asset(source: ObjectSource, config: BuildConfig | None = None,
     config = config or BuildConfig()
     mesh, report = load_mesh(source.path, source.name, source.scale)
     hulls = find_hulls(source, mesh, config, on_build)
-    props = mass_properties(mesh, report.watertight, hulls.parts, source.mass, source.density, source.mass_source)
+    props = cached_mass_properties(mesh, report.watertight, hulls.parts, source.mass, source.density,
+                                   source.mass_source, root=config.cache_root)
     metadata = {
         "mesh_report": report,
         "hull_key": hulls.key,

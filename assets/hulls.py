@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-import trimesh
 
 from assets.cache import cache_key, cache_root, cached_npz
 from assets.errors import DecompositionError
@@ -129,6 +128,8 @@ def hull_key(source: bytes, scale: float, params: CoacdParams) -> str:
 
 
 def _closed_hull(vertices: np.ndarray) -> MeshData | None:
+    import trimesh  # only when hulls are built: loading shipped or cached ones needs no trimesh
+
     try:
         hull = trimesh.convex.convex_hull(np.asarray(vertices, dtype=np.float64))
     except Exception:  # qhull fails on coplanar/degenerate point sets
@@ -152,6 +153,8 @@ def farthest_points(points: np.ndarray, count: int) -> np.ndarray:
 def convex_shortcut(mesh: MeshData, params: CoacdParams) -> MeshData | None:
     """The vertex-capped convex hull of ``mesh`` if it is closed and convex enough (see
     ``CoacdParams.convex_solidity``), else None."""
+    import trimesh
+
     tm = trimesh.Trimesh(np.array(mesh.vertices), np.array(mesh.faces), process=False)
     if not tm.is_watertight:
         return None
@@ -172,6 +175,8 @@ def run_coacd(mesh: MeshData, params: CoacdParams, name: str, source: str) -> li
     Raises:
         DecompositionError: CoACD raised or produced no part above ``MIN_PART_VOLUME`` (names object/file).
     """
+    import trimesh
+
     shortcut = convex_shortcut(mesh, params)
     if shortcut is not None:
         return [shortcut]

@@ -19,18 +19,22 @@ object), is reported once per file and process with a warning naming the object 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import json
 import warnings
 
 import numpy as np
-import trimesh
 
 from assets.cache import cache_key, cache_root, load_npz, save_npz
 from assets.errors import MeshError
 from assets.types import MeshData
 from graspfom.errors import CacheError
+
+if TYPE_CHECKING:
+    import trimesh
 
 MESH_SUFFIXES: tuple[str, ...] = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
 #: Allowed largest extent of an object [m] (design.md: 5 mm .. 40 cm).
@@ -75,6 +79,8 @@ def _check_file(path: Path, name: str) -> Path:
 
 def read_trimesh(path: Path, name: str) -> trimesh.Trimesh:
     """Reads ``path`` into one triangle mesh (scenes are concatenated); raises MeshError naming it."""
+    import trimesh  # here, not at the top: a process whose meshes all come from the cache never imports it
+
     path = _check_file(Path(path), name)
     try:
         loaded = trimesh.load(path, force="mesh", process=False)
@@ -87,6 +93,8 @@ def read_trimesh(path: Path, name: str) -> trimesh.Trimesh:
 
 
 def _drop_fragments(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, int]:
+    import trimesh
+
     parts = mesh.split(only_watertight=False)
     if len(parts) <= 1:
         return mesh, 0
@@ -97,6 +105,8 @@ def _drop_fragments(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, int]:
 
 def repair_mesh(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, dict]:
     """Applies the safe repairs listed in the module docstring; returns (new mesh, what changed)."""
+    import trimesh
+
     m = mesh.copy()
     m.merge_vertices()
     n0 = len(m.faces)
@@ -188,7 +198,7 @@ def load_mesh(path: Path, name: str, scale: float = 1.0, cache: bool = True) -> 
     path = _check_file(Path(path), name)
     key = entry = None
     if cache:
-        key = cache_key(MESH_CACHE_VERSION, REPAIR_VERSION, trimesh.__version__, repr(float(scale)), path.read_bytes())
+        key = cache_key(MESH_CACHE_VERSION, REPAIR_VERSION, metadata.version("trimesh"), repr(float(scale)), path.read_bytes())
         try:
             entry = load_npz(cache_root() / MESH_KIND / f"{key}.npz", key)
         except CacheError:
@@ -217,4 +227,6 @@ def load_mesh(path: Path, name: str, scale: float = 1.0, cache: bool = True) -> 
 
 def to_trimesh(mesh: MeshData) -> trimesh.Trimesh:
     """A trimesh view of ``mesh`` (no processing, so vertex order is kept)."""
+    import trimesh
+
     return trimesh.Trimesh(vertices=np.array(mesh.vertices), faces=np.array(mesh.faces), process=False)

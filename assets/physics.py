@@ -10,10 +10,12 @@ convex hulls summed (they are what collides; CoACD parts barely overlap). Visual
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
 
 import numpy as np
-import trimesh
 
+from assets.cache import cache_key, cached_npz
 from assets.types import MeshData
 
 #: Density used when no measured mass is known [kg/m^3] (water; a plastic/wood/food average).
@@ -76,6 +78,8 @@ class MassProperties:
 
 def _solid(parts: list[MeshData]) -> tuple[float, np.ndarray, np.ndarray]:
     """(volume, com, inertia about com per unit density) of the union of closed parts (overlaps ignored)."""
+    import trimesh
+
     vol, first, second = 0.0, np.zeros(3), np.zeros((3, 3))
     for part in parts:
         m = trimesh.Trimesh(np.array(part.vertices), np.array(part.faces), process=False)
@@ -108,6 +112,8 @@ def mass_properties(mesh: MeshData, watertight: bool, hulls: tuple[MeshData, ...
         raise ValueError(f"mass must be a finite number > 0 kg, got {mass!r}")
     if not (np.isfinite(density) and density > 0):
         raise ValueError(f"density must be a finite number > 0 kg/m^3, got {density!r}")
+    import trimesh
+
     solid_vol = float(abs(trimesh.Trimesh(np.array(mesh.vertices), np.array(mesh.faces), process=False).volume))
     use_mesh = watertight and solid_vol > 0
     vol, com, inertia_unit = _solid([mesh] if use_mesh else list(hulls))
@@ -122,3 +128,34 @@ def mass_properties(mesh: MeshData, watertight: bool, hulls: tuple[MeshData, ...
     inertia = inertia_unit * (mass / vol)
     inertia = 0.5 * (inertia + inertia.T)
     return MassProperties(float(mass), com, inertia, mass_source, source_name, float(vol))
+
+
+#: Cache kind and format version of :func:`cached_mass_properties` (bump it when the rules above change).
+MASS_KIND = "mass"
+MASS_CACHE_VERSION = 1
+
+
+def cached_mass_properties(mesh: MeshData, watertight: bool, hulls: tuple[MeshData, ...],
+                           mass: float | None = None, density: float = DEFAULT_DENSITY, mass_source: str = "",
+                           root: Path | None = None) -> MassProperties:
+    """:func:`mass_properties`, stored under ``$GRASPFOM_CACHE/mass/<key>.npz`` keyed by the sha256 of every
+    argument's value (mesh and hull arrays included) and trimesh's version, so a process that meets an
+    object again reads the same float64 values instead of integrating them (and importing trimesh).
+    An unwritable cache computes them in place."""
+    key = cache_key(MASS_KIND, str(MASS_CACHE_VERSION), metadata.version("trimesh"), mesh.vertices, mesh.faces,
+                    *[a for h in hulls for a in (h.vertices, h.faces)],
+                    {"watertight": bool(watertight), "mass": mass, "density": density, "source": mass_source,
+                     "parts": len(hulls)})
+
+    def build() -> dict[str, np.ndarray]:
+        p = mass_properties(mesh, watertight, hulls, mass, density, mass_source)
+        return {"mass": np.float64(p.mass), "com": p.com, "inertia": p.inertia, "volume": np.float64(p.volume),
+                "mass_source": np.array(p.mass_source), "inertia_source": np.array(p.inertia_source)}
+
+    try:
+        data, _ = cached_npz(MASS_KIND, key, build, root)
+    except OSError:
+        data = build()
+    return MassProperties(float(data["mass"]), np.array(data["com"], dtype=np.float64),
+                          np.array(data["inertia"], dtype=np.float64), str(data["mass_source"]),
+                          str(data["inertia_source"]), float(data["volume"]))

@@ -197,7 +197,7 @@ def load_object_set(spec: str = DEFAULT_SET, config: BuildConfig | None = None) 
         ValueError: the string matches no valid form (the message names it and lists the forms).
         ObjectSetError: the folder it names has the wrong layout, is empty, or lacks files.
     """
-    from assets import procedural, sources
+    from assets import sources
 
     if not isinstance(spec, str) or not spec.strip():
         raise _bad_spec(str(spec), "empty set string")
@@ -229,6 +229,8 @@ def load_object_set(spec: str = DEFAULT_SET, config: BuildConfig | None = None) 
     elif kind == "dir":
         srcs = sources.dir_sources(Path(arg), scale, density, friction)
     else:
+        from assets import procedural  # builds its shapes with trimesh: imported only for this kind
+
         seed = int(_number(spec, "seed", arg or "0", int))
         count = int(_number(spec, "n", opts.get("n", str(procedural.DEFAULT_COUNT)), int))
         if "density" not in opts:

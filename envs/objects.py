@@ -9,12 +9,15 @@ custom scenes and fast tests.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
-import trimesh
 
 from assets.types import MeshData, ObjectAsset
 from graspfom.errors import ConfigError
+
+if TYPE_CHECKING:
+    import trimesh
 
 
 class ObjectPool:
@@ -103,6 +106,8 @@ def convex_asset(mesh: trimesh.Trimesh, name: str, density: float = 500.0, frict
 
     Mass and inertia come from the hull at ``density`` [kg/m³]; friction is the sliding coefficient.
     """
+    import trimesh
+
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ConfigError(f"convex_asset({name!r}) needs a non-empty trimesh.Trimesh, got {type(mesh).__name__}")
     hull = mesh.convex_hull

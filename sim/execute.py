@@ -48,7 +48,7 @@ from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup, check_transform, rotatio
 from sim.config import SimConfig
 from sim.drivers import ArmDriver, FloatingDriver
 from sim.index import SceneIndex
-from sim.outcome import OutcomeJudge, PhysicsMonitor, Verdict
+from sim.outcome import OutcomeJudge, PhysicsMonitor, Verdict, describe_contacts, nearest_slot
 from sim.robot import SQUEEZE_PAST
 from sim.scene import TABLE_HALF
 from sim.types import AttemptResult, Outcome
@@ -309,8 +309,11 @@ class Attempt:
                 if not self.monitor.ok():
                     return None
             if f > cfg.collision_force:
-                return Verdict(Outcome.COLLISION, f"robot-scene contact force {f:.0f} N during {name}",
-                               details={"force": float(f)})
+                aimed = nearest_slot(self.model, self.data, self.index, grasp.grasp_world[:3, 3])
+                parts = describe_contacts(self.model, self.index,
+                                          self.monitor.robot_scene_contacts(self.index.is_robot_geom), aimed)
+                return Verdict(Outcome.COLLISION, f"robot-scene contact force {f:.0f} N during {name}"
+                               + (f" ({parts})" if parts else ""), details={"force": float(f), "aimed_slot": aimed})
         return None
 
     def arrive(self, ref: np.ndarray) -> float:

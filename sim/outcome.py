@@ -63,17 +63,57 @@ class PhysicsMonitor:
 
     def robot_scene_force(self, is_robot_geom: np.ndarray) -> float:
         """Summed normal force [N] of the contacts between robot geoms and everything else."""
+        return sum(f for _, _, f in self.robot_scene_contacts(is_robot_geom))
+
+    def robot_scene_contacts(self, is_robot_geom: np.ndarray) -> list[tuple[int, int, float]]:
+        """``(robot geom, scene geom, normal force [N])`` of each robot-scene contact now."""
         d = self.data
         n = d.ncon
         if n == 0:
-            return 0.0
+            return []
         g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
-        r1, r2 = is_robot_geom[g1], is_robot_geom[g2]
-        total = 0.0
-        for i in np.nonzero(r1 ^ r2)[0]:
+        r1 = is_robot_geom[g1]
+        out = []
+        for i in np.nonzero(r1 ^ is_robot_geom[g2])[0]:
             mujoco.mj_contactForce(self.model, d, int(i), self._force)
-            total += abs(self._force[0])
-        return total
+            robot, scene = (g1[i], g2[i]) if r1[i] else (g2[i], g1[i])
+            out.append((int(robot), int(scene), abs(float(self._force[0]))))
+        return out
+
+
+def nearest_slot(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex, point: np.ndarray) -> int:
+    """The object slot whose collision geometry lies nearest ``point`` (world frame [m]) — the object a grasp
+    centred there aims at; −1 without objects. Mesh geoms by their nearest vertex, others by their centre."""
+    best, best_d = -1, np.inf
+    for g in np.nonzero(index.geom_slot >= 0)[0]:
+        if model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0:
+            continue  # visual only
+        pos, R = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
+        mesh = model.geom_dataid[g]
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH and mesh >= 0:
+            adr, n = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
+            d = float(np.min(np.linalg.norm(model.mesh_vert[adr:adr + n] @ R.T + pos - point, axis=1)))
+        else:
+            d = float(np.linalg.norm(pos - point))
+        if d < best_d:
+            best, best_d = int(index.geom_slot[g]), d
+    return best
+
+
+def describe_contacts(model: mujoco.MjModel, index: SceneIndex,
+                      contacts: Sequence[tuple[int, int, float]], aimed_slot: int = -1) -> str:
+    """Which robot body pressed on what, largest force first, e.g. ``finger_left on slot 2 (the aimed object)
+    25 N, hand on the table 7 N`` (forces summed per body pair; at most three pairs). ``aimed_slot``: the slot
+    the grasp aimed at (:func:`nearest_slot`), named as such."""
+    pairs: dict[tuple[str, str], float] = {}
+    for robot, scene, f in contacts:
+        k = int(index.geom_slot[scene])
+        what = (f"slot {k}" + (" (the aimed object)" if k == aimed_slot else "") if k >= 0 else
+                ("the table" if scene == index.table_geom else (model.geom(scene).name or f"geom {scene}")))
+        key = (model.body(int(model.geom_bodyid[robot])).name, what)
+        pairs[key] = pairs.get(key, 0.0) + f
+    ranked = sorted(pairs.items(), key=lambda kv: -kv[1])
+    return ", ".join(f"{body} on {what} {f:.0f} N" for (body, what), f in ranked[:3])
 
 
 def slots_between_fingers(data: mujoco.MjData, index: SceneIndex) -> set[int]:

@@ -61,3 +61,25 @@ def test_bad_mass_or_density_rejected():
 def test_measured_masses_are_plausible():
     assert len(YCB_MASSES_KG) == 21
     assert all(0.005 < m < 1.0 for m in YCB_MASSES_KG.values())
+
+
+def test_cached_mass_properties_are_the_computed_ones_and_read_back(tmp_path, monkeypatch):
+    import assets.physics as physics
+
+    mug = trimesh.creation.annulus(r_min=0.03, r_max=0.04, height=0.08)
+    args = (_md(mug), True, (_md(mug),), None, 700.0, "")
+    fresh = mass_properties(*args)
+    first = physics.cached_mass_properties(*args, root=tmp_path)
+    assert len(list((tmp_path / physics.MASS_KIND).glob("*.npz"))) == 1
+
+    def refuse(*a, **k):
+        raise AssertionError("computed again instead of read from the cache")
+
+    monkeypatch.setattr(physics, "mass_properties", refuse)
+    again = physics.cached_mass_properties(*args, root=tmp_path)
+    for p in (first, again):  # bit-identical to the integration: the physics must not move by a last bit
+        assert p.mass == fresh.mass and p.volume == fresh.volume
+        assert np.array_equal(p.com, fresh.com) and np.array_equal(p.inertia, fresh.inertia)
+        assert (p.mass_source, p.inertia_source) == (fresh.mass_source, fresh.inertia_source)
+    with pytest.raises(AssertionError, match="computed again"):  # another density is another entry
+        physics.cached_mass_properties(_md(mug), True, (_md(mug),), None, 701.0, "", root=tmp_path)

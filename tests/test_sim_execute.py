@@ -72,6 +72,25 @@ def test_fingers_driven_into_table_is_collision(robot):
     assert r.outcome is Outcome.COLLISION, r.reason
     assert r.details["force"] > sim.config.collision_force
     assert "approach" in r.reason
+    assert "on the table" in r.reason and "finger" in r.reason  # what pressed on what
+
+
+def test_fingers_opened_narrower_than_the_object_collide_on_it_and_say_so():
+    sim = make_sim(BOX, "panda", xy=(0.05, 0.0))
+    r = sim.execute(top_grasp(sim, 0, 0.02), sim.config.camera.T_world_cam)  # 2 cm apart over a 5 cm box
+    assert r.outcome is Outcome.COLLISION, r.reason
+    assert "on slot 0 (the aimed object)" in r.reason, r.reason
+
+
+def test_a_finger_landing_on_a_neighbour_names_the_neighbour():
+    # box 1 stands 1.5 cm beside box 0's face; a finger opened for box 0 comes down on box 1's top edge
+    sim = Simulator([BOX, BOX], [resting_pose(BOX, (0.05, 0.0)), resting_pose(BOX, (0.05 + 0.065, 0.0))],
+                    SimConfig(robot="panda"))
+    sim.settle(0.5)
+    r = sim.execute(top_grasp(sim, 0, 0.05), sim.config.camera.T_world_cam)
+    assert r.outcome is Outcome.COLLISION, r.reason
+    assert "on slot 1 " in r.reason and "(the aimed object)" not in r.reason, r.reason
+    assert r.details["aimed_slot"] == 0
 
 
 def test_out_of_reach_is_unreachable_with_residual():

@@ -1,0 +1,31 @@
+"""What a sweep worker imports: a heuristic policy's worker loads neither torch nor trimesh once the caches hold
+its objects (meshes, hulls, mass properties), so it starts without paying for them."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+WORKER = """
+import json, sys, warnings
+warnings.simplefilter("ignore")
+from benchmarks.run.local_backend import WorkerSpec, build_worker
+env, policy, metrics = build_worker(WorkerSpec("GraspFoM-Clutter-v0", {}, "topdown", {}, "test"))
+for seed in range(3):
+    env.reset(seed=seed)
+env.close()
+print(json.dumps(sorted(m for m in ("torch", "trimesh", "networkx") if m in sys.modules)))
+"""
+
+
+def _worker_imports() -> list[str]:
+    out = subprocess.run([sys.executable, "-c", WORKER], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_a_heuristic_worker_with_warm_caches_imports_neither_torch_nor_trimesh():
+    first = _worker_imports()  # may build what the cache lacks (trimesh then loads the mesh files)
+    assert "torch" not in first
+    assert _worker_imports() == []
