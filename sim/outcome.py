@@ -61,6 +61,22 @@ class PhysicsMonitor:
         finite = np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all() and np.isfinite(d.qacc).all()
         return bool(finite) and self.new_warnings() == 0 and float(np.abs(d.qvel).max(initial=0.0)) < MAX_SPEED
 
+    def problem(self) -> str:
+        """What made :meth:`ok` false, e.g. ``MuJoCo warning mjWARN_BADQACC (1)`` or ``speed 143 (dof 17 of body
+        obj2)``; empty while the physics is fine."""
+        d, m = self.data, self.model
+        for name, arr in (("qpos", d.qpos), ("qvel", d.qvel), ("qacc", d.qacc)):
+            if not np.isfinite(arr).all():
+                return f"non-finite {name}"
+        new = self._counts() - self._base
+        if new.any():
+            return ", ".join(f"MuJoCo warning {w.name} ({int(n)})" for w, n in zip(_WATCHED, new) if n)
+        if d.qvel.size and float(np.abs(d.qvel).max()) >= MAX_SPEED:
+            dof = int(np.argmax(np.abs(d.qvel)))
+            body = m.body(int(m.dof_bodyid[dof])).name
+            return f"speed {float(np.abs(d.qvel[dof])):.0f} (dof {dof} of body {body}) above {MAX_SPEED:.0f}"
+        return ""
+
     def robot_scene_force(self, is_robot_geom: np.ndarray) -> float:
         """Summed normal force [N] of the contacts between robot geoms and everything else."""
         return sum(f for _, _, f in self.robot_scene_contacts(is_robot_geom))

@@ -411,8 +411,9 @@ class Simulator:
             finally:
                 self.set_noslip(False)
         if verdict is None or not attempt.physics_ok():
+            problem = attempt.monitor.problem()
             self.restore(snap)
-            return attempt.result(Verdict(Outcome.INVALID, "physics",
+            return attempt.result(Verdict(Outcome.INVALID, f"physics unstable: {problem}" if problem else "physics",
                                           details={"warnings": float(attempt.monitor.new_warnings())}), ready)
         attempt.timed("park", self.park, verdict.held_slot)
         return attempt.result(verdict, ready)

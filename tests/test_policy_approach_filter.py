@@ -14,10 +14,10 @@ from benchmarks.policies import make_policy
 from benchmarks.policies.approach_filter import ApproachFilter, ApproachFilterConfig, split_filter_overrides
 from graspfom.errors import ConfigError
 from graspfom.grasp import GraspGroup, invert_transform, look_rotation
-from graspfom.grasp.approach_check import approach_collides
+from graspfom.grasp.approach_check import Obstacles, approach_collides, off_table
 from graspfom.grasp.reach import PANDA_REACH
 from graspfom.meshes import PredictedMesh
-from graspfom.observation import camera_pose
+from graspfom.observation import camera_pose, labelled_scene_points, voxel_first
 from graspfom.policy import PolicyOutput
 from sim import SimConfig, Simulator
 
@@ -339,3 +339,25 @@ def test_deepen_takes_the_deepest_free_depth_above_the_table():
     np.testing.assert_allclose(np.delete(deep.array, 3, axis=1), np.delete(grasps.array, 3, axis=1))
     capped = ApproachFilter(Fixed(grasps), dataclasses.replace(config, deepen=0.03, max_depth=0.03), FLOATING)(obs)
     np.testing.assert_allclose(capped.grasps.depths, [0.03, 0.02])
+
+
+def test_widen_opens_to_the_widest_width_that_stays_clear_of_a_neighbour():
+    # Box a stands alone; box b has box c 1.15 cm beside its +x face. Both 3 cm across x, grasped straight down
+    # across x at their top faces, 3 cm wide as proposed (the hand then opens to 5 cm).
+    obs = _boxes_observed([((0.03, 0.06, 0.05), (0.0, 0.0)), ((0.03, 0.06, 0.05), (0.0, 0.15)),
+                           ((0.03, 0.06, 0.05), (0.0415 + 0.015, 0.15))])
+    grasps = _rows(obs, [(R_DOWN, np.array([0.0, 0.0, 0.05]), 0.03), (R_DOWN, np.array([0.0, 0.15, 0.05]), 0.03)])
+    config = ApproachFilterConfig(meshes=False, repeat_distance=0.0)
+    assert config.widen == 0.0  # off by default: the proposed widths
+    np.testing.assert_allclose(ApproachFilter(Fixed(grasps), config, FLOATING)(obs).grasps.widths, [0.03, 0.03])
+    wide = ApproachFilter(Fixed(grasps), dataclasses.replace(config, widen=0.02), FLOATING)
+    out = wide(obs).grasps
+    assert out.widths[0] == pytest.approx(0.05)  # nothing beside a: the full 2 cm more
+    # b: wider than proposed, narrower than the full 2 cm, and the widest free step (5 mm more collides with c)
+    assert 0.03 < out.widths[1] < 0.05
+    cloud, _ = labelled_scene_points(obs, stride=config.stride)
+    cloud = cloud[voxel_first(cloud, config.voxel)]
+    scene = Obstacles(cloud[off_table(cloud, obs["T_world_cam"])])  # the scene test as the filter runs it
+    hit, _ = wide.blocked(out[1:].with_widths(out.widths[1:] + 0.005), scene, Obstacles(np.zeros((0, 3))))
+    assert hit[0]
+    np.testing.assert_allclose(np.delete(out.array, 1, axis=1), np.delete(grasps.array, 1, axis=1))  # only widths

@@ -210,7 +210,8 @@ def test_physics_blow_up_is_invalid_and_state_restored():
     sim.model.opt.timestep = 5.0  # far beyond stability: the integration diverges
     r = sim.execute(row, sim.config.camera.T_world_cam)
     sim.model.opt.timestep = 0.002
-    assert r.outcome is Outcome.INVALID and r.reason == "physics"
+    assert r.outcome is Outcome.INVALID and r.reason.startswith("physics unstable: "), r.reason
+    assert any(w in r.reason for w in ("MuJoCo warning mjWARN_", "non-finite", "speed")), r.reason  # says what
     np.testing.assert_array_equal(sim.data.qpos, q0)
     np.testing.assert_array_equal(sim.snapshot().state, before.state)
     assert sim.execute(row, sim.config.camera.T_world_cam).outcome is Outcome.SUCCESS

@@ -51,7 +51,7 @@ import numpy as np
 from benchmarks.policies.repeats import RepeatConfig, RepeatMemory
 from graspfom.overrides import apply_overrides, parse_switch
 from graspfom.errors import ConfigError
-from graspfom.grasp import GraspGroup
+from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup
 from graspfom.grasp.approach_check import (Obstacles, approach_below_plane, approach_collides, closing_box,
                                            off_table)
 from graspfom.grasp.reach import PANDA_REACH, ReachModel
@@ -67,6 +67,8 @@ DEPRECATED_SWITCH = "sweep_filter"
 FIELD_PREFIX = SWITCH + "."
 #: Grasps collision-tested per batch.
 BATCH = 64
+#: Step of ``ApproachFilterConfig.widen`` [m].
+WIDEN_STEP = 0.005
 #: What :meth:`ApproachFilter.blocked` counts, in the order the no-grasp reason lists them.
 BLOCK_REASONS = ("collide with the observed scene", "collide with the predicted meshes", "would close on two objects")
 
@@ -103,6 +105,9 @@ class ApproachFilterConfig:
         200 paired Clutter-v0 episodes: the shipped GraspFoM unchanged (cleared −0.1 [−2.1, +2.1], collisions
         70 → 80), a from-scratch 4000-view model that slips +3.0 [+0.3, +5.9] (slips 121 → 83); off by default.
     max_depth: the deepest a grasp is made by ``deepen`` [m] (GraspNet's deepest label, 4 cm).
+    widen: how much wider [m] each surviving grasp is tried (5 mm steps, widest first; 0: widths as proposed),
+        keeping the widest width that passes every test of steps 2–3, at most the opening less
+        ``SimConfig.width_margin`` (beyond it the hand opens no further). Off by default.
     voxel: voxel size of the downsampled scene cloud and mesh points [m].
     stride: pixel stride of the back-projected depth image.
     repeat_distance, repeat_angle_deg: step 4, a grasp this close [m] and this aligned [deg] to one sent
@@ -123,6 +128,7 @@ class ApproachFilterConfig:
     single_object: bool = True
     deepen: float = 0.0
     max_depth: float = 0.04
+    widen: float = 0.0
     voxel: float = 0.004
     stride: int = 2
     repeat_distance: float = 0.02
@@ -140,6 +146,7 @@ class ApproachFilterConfig:
                      high_inclusive=True)
         check_number("ApproachFilterConfig", "deepen", self.deepen, 0.0, 0.04, low_inclusive=True, high_inclusive=True)
         check_number("ApproachFilterConfig", "max_depth", self.max_depth, 0.0, 0.06, high_inclusive=True)
+        check_number("ApproachFilterConfig", "widen", self.widen, 0.0, 0.04, low_inclusive=True, high_inclusive=True)
         check_number("ApproachFilterConfig", "mesh_tolerance", self.mesh_tolerance, 0.0, 0.004, low_inclusive=True,
                      high_inclusive=True)
         for name in ("meshes", "single_object"):
@@ -281,6 +288,26 @@ class ApproachFilter:
             done[todo[ok]] = True
         return grasps.with_depths(depths)
 
+    def widened(self, grasps: GraspGroup, T_world_cam: np.ndarray, cloud: Obstacles, mesh_points: Obstacles,
+                objects: Sequence[Obstacles] = ()) -> GraspGroup:
+        """Step 3's ``widen``: each grasp at the widest width (its own + 5 mm steps up to ``widen``, at most
+        the opening less ``SimConfig.width_margin``) at which it passes the table test and :meth:`blocked`;
+        rows otherwise unchanged."""
+        cfg = self.config
+        widths = grasps.widths.copy()
+        limit = DEFAULT_GRIPPER.max_opening - self.open_margin
+        done = np.zeros(len(grasps), dtype=bool)
+        for extra in np.round(np.arange(round(cfg.widen / WIDEN_STEP), 0, -1) * WIDEN_STEP, 6):
+            todo = np.nonzero(~done & (widths + extra <= limit + 1e-9))[0]
+            if len(todo) == 0:
+                continue
+            trial = grasps[todo].with_widths(widths[todo] + extra)
+            hit, _ = self.blocked(trial, cloud, mesh_points, objects)
+            ok = ~(self.below_table(trial.transformed(T_world_cam)) | hit)
+            widths[todo[ok]] += extra
+            done[todo[ok]] = True
+        return grasps.with_widths(widths)
+
     def __call__(self, obs: Mapping[str, np.ndarray]) -> PolicyOutput:
         out = self.inner(obs)
         if len(out.grasps) == 0:
@@ -305,6 +332,8 @@ class ApproachFilter:
             survivors = ranked[kept]
             if cfg.deepen > 0:
                 survivors = self.deepened(survivors, T_world_cam, cloud, mesh_points, objects)
+            if cfg.widen > 0:
+                survivors = self.widened(survivors, T_world_cam, cloud, mesh_points, objects)
             grasps, _ = self.repeats.rerank(obs, survivors)
             timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
             return replace(out, grasps=grasps, timings=timings)

@@ -198,6 +198,9 @@ class GraspGroup:
     def with_depths(self, depths: npt.ArrayLike) -> "GraspGroup":
         return self._with("depth", np.broadcast_to(depths, (len(self),)))
 
+    def with_widths(self, widths: npt.ArrayLike) -> "GraspGroup":
+        return self._with("width", np.broadcast_to(widths, (len(self),)))
+
     def with_object_ids(self, object_ids: npt.ArrayLike) -> "GraspGroup":
         return self._with("object_id", np.broadcast_to(object_ids, (len(self),)))
 
