@@ -44,7 +44,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, replace
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -67,7 +67,8 @@ DEPRECATED_SWITCH = "sweep_filter"
 FIELD_PREFIX = SWITCH + "."
 #: Grasps collision-tested per batch.
 BATCH = 64
-#: Step of ``ApproachFilterConfig.widen`` [m].
+#: Steps of ``ApproachFilterConfig.deepen`` and ``widen`` [m].
+DEEPEN_STEP = 0.01
 WIDEN_STEP = 0.005
 #: What :meth:`ApproachFilter.blocked` counts, in the order the no-grasp reason lists them.
 BLOCK_REASONS = ("collide with the observed scene", "collide with the predicted meshes", "would close on two objects")
@@ -274,18 +275,8 @@ class ApproachFilter:
                  objects: Sequence[Obstacles] = ()) -> GraspGroup:
         """Step 3's ``deepen``: each grasp at the deepest depth (its own + 1 cm steps up to ``deepen``, at most
         ``max_depth``) at which it passes the table test and :meth:`blocked`; rows otherwise unchanged."""
-        cfg = self.config
-        depths = grasps.depths.copy()
-        done = np.zeros(len(grasps), dtype=bool)
-        for extra in np.round(np.arange(round(cfg.deepen / 0.01), 0, -1) * 0.01, 6):
-            todo = np.nonzero(~done & (depths + extra <= cfg.max_depth + 1e-9))[0]
-            if len(todo) == 0:
-                continue
-            trial = grasps[todo].with_depths(depths[todo] + extra)
-            hit, _ = self.blocked(trial, cloud, mesh_points, objects)
-            ok = ~(self.below_table(trial.transformed(T_world_cam)) | hit)
-            depths[todo[ok]] += extra
-            done[todo[ok]] = True
+        depths = self._furthest_free(grasps, grasps.depths, self.config.deepen, DEEPEN_STEP, self.config.max_depth,
+                                     GraspGroup.with_depths, T_world_cam, cloud, mesh_points, objects)
         return grasps.with_depths(depths)
 
     def widened(self, grasps: GraspGroup, T_world_cam: np.ndarray, cloud: Obstacles, mesh_points: Obstacles,
@@ -293,20 +284,28 @@ class ApproachFilter:
         """Step 3's ``widen``: each grasp at the widest width (its own + 5 mm steps up to ``widen``, at most
         the opening less ``SimConfig.width_margin``) at which it passes the table test and :meth:`blocked`;
         rows otherwise unchanged."""
-        cfg = self.config
-        widths = grasps.widths.copy()
-        limit = DEFAULT_GRIPPER.max_opening - self.open_margin
+        widths = self._furthest_free(grasps, grasps.widths, self.config.widen, WIDEN_STEP,
+                                     DEFAULT_GRIPPER.max_opening - self.open_margin, GraspGroup.with_widths,
+                                     T_world_cam, cloud, mesh_points, objects)
+        return grasps.with_widths(widths)
+
+    def _furthest_free(self, grasps: GraspGroup, values: np.ndarray, most: float, step: float, limit: float,
+                       with_values: Callable[[GraspGroup, np.ndarray], GraspGroup], T_world_cam: np.ndarray,
+                       cloud: Obstacles, mesh_points: Obstacles, objects: Sequence[Obstacles]) -> np.ndarray:
+        """(N,) ``values`` (a depth or width per grasp) each raised by the largest multiple of ``step`` up to
+        ``most`` that keeps it ≤ ``limit`` and the grasp free (table test and :meth:`blocked`); 0 when none."""
+        out = np.array(values, dtype=np.float64)
         done = np.zeros(len(grasps), dtype=bool)
-        for extra in np.round(np.arange(round(cfg.widen / WIDEN_STEP), 0, -1) * WIDEN_STEP, 6):
-            todo = np.nonzero(~done & (widths + extra <= limit + 1e-9))[0]
+        for extra in np.round(np.arange(round(most / step), 0, -1) * step, 6):
+            todo = np.nonzero(~done & (out + extra <= limit + 1e-9))[0]
             if len(todo) == 0:
                 continue
-            trial = grasps[todo].with_widths(widths[todo] + extra)
+            trial = with_values(grasps[todo], out[todo] + extra)
             hit, _ = self.blocked(trial, cloud, mesh_points, objects)
             ok = ~(self.below_table(trial.transformed(T_world_cam)) | hit)
-            widths[todo[ok]] += extra
+            out[todo[ok]] += extra
             done[todo[ok]] = True
-        return grasps.with_widths(widths)
+        return out
 
     def __call__(self, obs: Mapping[str, np.ndarray]) -> PolicyOutput:
         out = self.inner(obs)
