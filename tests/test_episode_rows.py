@@ -62,3 +62,6 @@ def test_episode_row_counts_pruned_lost_and_cleared_objects():
     assert EpisodeRow.from_json(on_disk) == row
     assert AttemptRow.from_json(rows.attempts[0].to_json()) == rows.attempts[0]
     assert rows.attempts[0].lifted_slot == 0 and rows.attempts[0].graspnet_id is None
+    # where the episode's time went: the reset apart, each attempt's stages (no metrics function: no t_metrics)
+    assert 0 < on_disk["t_reset"] < on_disk["t_episode"]
+    assert "metrics" not in rows.attempts[0].timings and rows.attempts[0].timings["step"] > 0

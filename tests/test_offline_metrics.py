@@ -59,3 +59,4 @@ def test_sweep_rows_carry_ap_and_recon(tiny_checkpoint):
         env.close()
     row = res.attempts[0].metrics
     assert 0.0 <= row["ap"] <= 1.0 and row["cd_mm"] > 0 and 0 <= row["f1"] <= 100 and 0 <= row["nc"] <= 100
+    assert res.attempts[0].timings["metrics"] > 0  # their cost is recorded beside the stages (t_metrics)

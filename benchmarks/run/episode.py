@@ -87,6 +87,7 @@ def run_episode(
     """
     t_start = time.perf_counter()
     obs, info = env.reset(seed=key.seed, options={"episode": key.episode})
+    t_reset = time.perf_counter() - t_start
     attempts: list[AttemptRow] = []
     end_reason = error = ""
     terminated = truncated = False
@@ -105,10 +106,13 @@ def run_episode(
         if len(out.grasps) == 0:
             end_reason = "policy proposed no grasp"  # VGN: the round ends, no attempt is counted
             break
+        t0 = time.perf_counter()
         metrics = dict(metrics_fn(obs, out, info)) if metrics_fn is not None else {}
+        t_metrics = time.perf_counter() - t0
         action = np.asarray(out.grasps.array[0], dtype=np.float64)
         obs, reward, terminated, truncated, info = env.step(action)
         timings = {"policy": t_policy, **{f"policy_{k}": float(v) for k, v in out.timings.items()},
+                   **({"metrics": t_metrics} if metrics_fn is not None else {}),
                    **{str(k): float(v) for k, v in info.get("timings", {}).items()}}
         attempts.append(AttemptRow(
             key, attempt=len(attempts), outcome=str(info.get("outcome")), reason=str(info.get("reason", "")),
@@ -127,6 +131,6 @@ def run_episode(
         objects=int(stats["objects"]), cleared=int(stats["cleared"]), lost=int(stats["lost"]),
         pruned=int(stats["pruned"]), terminated=bool(terminated), truncated=bool(truncated),
         end_reason=end_reason or str(stats["end_reason"]), error=error,
-        t_episode=time.perf_counter() - t_start, host_pid=os.getpid(), host_rss_mb=round(_rss_mb(), 1),
+        t_episode=time.perf_counter() - t_start, t_reset=t_reset, host_pid=os.getpid(), host_rss_mb=round(_rss_mb(), 1),
     )
     return EpisodeRows(attempts, row)

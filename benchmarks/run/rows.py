@@ -115,6 +115,10 @@ class AttemptRow:
         )
 
 
+#: Episode fields that are measurements of the machine, written only where measured.
+MACHINE_FACTS = ("t_episode", "t_reset", "host_pid", "host_rss_mb")
+
+
 @dataclass(frozen=True)
 class EpisodeRow:
     """One finished (or failed) episode; its counts come from the env's ``info["episode"]``.
@@ -127,8 +131,10 @@ class EpisodeRow:
         terminated, truncated: how the env ended it. end_reason: why (``table cleared``, ``policy proposed
             no grasp``, ``policy failed: ...``). error: why a worker failed to run it, or why its policy
             failed mid-episode (a remote server's message and traceback); "" when it ran through.
-        t_episode: wall-clock seconds; host_pid, host_rss_mb: the process that ran it and its resident
-            memory [MiB] at the end. Machine facts like the timings: they differ between runs of one episode.
+        t_episode: wall-clock seconds; t_reset: of them, the env's reset (scene built, dropped and settled or
+            restored from the settled-scene cache, first observation rendered); host_pid, host_rss_mb: the
+            process that ran it and its resident memory [MiB] at the end. Machine facts like the timings: they
+            differ between runs of one episode.
     """
 
     key: EpisodeKey
@@ -143,6 +149,7 @@ class EpisodeRow:
     end_reason: str = ""
     error: str = ""
     t_episode: float | None = None
+    t_reset: float | None = None
     host_pid: int | None = None
     host_rss_mb: float | None = None
 
@@ -158,7 +165,7 @@ class EpisodeRow:
         row = self.key.as_json()
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if f.name != "key" and not (f.name in ("t_episode", "host_pid", "host_rss_mb") and value is None):
+            if f.name != "key" and not (f.name in MACHINE_FACTS and value is None):
                 row[f.name] = value
         return row
 
@@ -172,6 +179,7 @@ class EpisodeRow:
             truncated=bool(row.get("truncated", False)), end_reason=str(row.get("end_reason", "")),
             error=str(row.get("error", "")),
             t_episode=None if row.get("t_episode") is None else float(row["t_episode"]),
+            t_reset=None if row.get("t_reset") is None else float(row["t_reset"]),
             host_pid=_optional_int(row.get("host_pid")),
             host_rss_mb=None if row.get("host_rss_mb") is None else float(row["host_rss_mb"]),
         )
