@@ -186,3 +186,28 @@ def test_coarse_to_fine_meshes_match_the_dense_grid():
         np.testing.assert_allclose(mesh.vertices, dense.vertices, atol=1e-9)
     empty = extract_meshes(lambda q: torch.full(q.shape[:2], -1.0), [0.2], [np.zeros(3)], [np.eye(3)], resolution=16)
     assert empty[0].is_empty
+
+
+def test_hand_clearance_keeps_only_grasps_free_at_that_clearance(ycb_views):
+    from graspfom.grasp.approach_check import Obstacles, approach_collides
+    from graspfom.model.infer import PHYSICAL_TEST_VOXEL, _scene_cloud
+    from graspfom.observation import voxel_first
+
+    obs = ycb_views[0]
+    centre = obs.points.mean(0)  # rings of "neighbour" points 8 cm around the bottle's centre
+    angle = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
+    ring = np.concatenate([centre + np.stack([0.08 * np.cos(angle), 0.08 * np.sin(angle), np.full_like(angle, z)], 1)
+                           for z in (-0.04, 0.0, 0.04)])
+    scene_points = np.concatenate([obs.points, ring])
+    tree = _scene_cloud(scene_points, CFG.voxel_size)
+    obstacles = Obstacles(tree.data[voxel_first(tree.data, PHYSICAL_TEST_VOXEL)])  # what the model tests against
+
+    def collide_at(grasps, clearance):
+        return approach_collides(obstacles, grasps, CFG.hand_open_margin, CFG.hand_pregrasp, DEFAULT_GRIPPER,
+                                 min_points=CFG.collision_points, clearance=clearance)
+
+    plain = predictor().predict([obs], np.random.default_rng(0), scene_points=scene_points)[0].grasps
+    spaced = predictor(dataclasses.replace(CFG, hand_clearance=0.003)).predict(
+        [obs], np.random.default_rng(0), scene_points=scene_points)[0].grasps
+    assert len(spaced) > 0 and not collide_at(spaced, 0.003).any()
+    assert collide_at(plain, 0.003).any()  # without it NMS keeps grasps the grown hand would not pass

@@ -82,6 +82,9 @@ class ModelConfig:
             and depth (the first release).
         hand_open_margin, hand_pregrasp: the physical hand's opening margin and approach distance [m]
             (``SimConfig.width_margin`` / ``pregrasp_distance``).
+        hand_clearance: the physical hand's boxes are grown by this much [m] on each side for the observed
+            points inside pose NMS (the approach filter's ``clearance``, so that NMS keeps, of each cluster,
+            a grasp the filter will let through).
     """
 
     latent_channels: int = 8
@@ -139,6 +142,7 @@ class ModelConfig:
     collision_hand: str = "physical"
     hand_open_margin: float = 0.02
     hand_pregrasp: float = 0.10
+    hand_clearance: float = 0.0
 
     def __post_init__(self) -> None:
         for name, allowed in (("prior", PRIOR_KINDS), ("width_mode", WIDTH_MODES), ("view_term", VIEW_TERMS),
@@ -170,8 +174,10 @@ class ModelConfig:
             raise ConfigError(f"ModelConfig.num_refine={self.num_refine} must be <= t_init + 1 = {self.t_init + 1}")
         if not 0.0 <= self.depth_min < self.depth_max:
             raise ConfigError(f"ModelConfig needs 0 <= depth_min < depth_max, got {self.depth_min}, {self.depth_max}")
-        if not isinstance(self.hand_open_margin, (int, float)) or not float(self.hand_open_margin) >= 0.0:
-            raise ConfigError(f"ModelConfig.hand_open_margin must be a length >= 0, got {self.hand_open_margin!r}")
+        for name in ("hand_open_margin", "hand_clearance"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value) >= 0.0:
+                raise ConfigError(f"ModelConfig.{name} must be a length >= 0, got {value!r}")
         if self.free_samples < 0:
             raise ConfigError(f"ModelConfig.free_samples must be >= 0, got {self.free_samples}")
         if self.box_scale < 1.0:

@@ -158,7 +158,7 @@ PHYSICAL_TEST_VOXEL = 0.008
 INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "updater", "lambda_aff_rank", "lambda_view",
                     "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution",
                     "mesh_coarse", "mesh_refine_margin", "width_mode", "view_term", "collision_hand",
-                    "hand_open_margin", "hand_pregrasp")
+                    "hand_open_margin", "hand_pregrasp", "hand_clearance")
 
 
 class GraspFoMPredictor:
@@ -337,7 +337,7 @@ class GraspFoMPredictor:
             def free(idx: np.ndarray) -> np.ndarray:
                 g = group[idx]
                 ok = ~approach_collides(obstacles, g, cfg.hand_open_margin, cfg.hand_pregrasp, self.gripper,
-                                        min_points=cfg.collision_points)
+                                        min_points=cfg.collision_points, clearance=cfg.hand_clearance)
                 if T_world_cam is not None:
                     ok &= ~approach_below_plane(g.transformed(T_world_cam), cfg.hand_open_margin, cfg.hand_pregrasp,
                                                 gripper=self.gripper)
