@@ -1,6 +1,7 @@
 """A worker that crashes or hangs is replaced, its episode recorded as failed with the reason; the sweep
 goes on. A worker that cannot even start stops the sweep with an error instead of burning episodes."""
 
+import os
 import sys
 import textwrap
 
@@ -72,3 +73,41 @@ def test_worker_that_cannot_start_stops_the_sweep(policy_module, tmp_path):
     with pytest.raises(RuntimeError, match="cannot be built"):
         run_sweep(cfg, tmp_path / "run", workers=1, progress=False)
     assert read_jsonl(tmp_path / "run" / "episodes.jsonl") == []
+
+
+PARENT = '''
+import os, signal
+from benchmarks.run.local_backend import LocalPool, WorkerSpec
+pool = LocalPool(WorkerSpec("GraspFoM-Clutter-v0", {ENV_KWARGS!r}, "topdown", {{}}, "t", metrics=False), workers=2)
+episodes = pool.run([(0, e) for e in range(400)])
+next(episodes)  # one episode done: both workers are up and busy
+print(" ".join(str(proc.pid) for proc, _ in pool._procs.values()), flush=True)
+os.kill(os.getpid(), signal.SIGKILL)  # the sweep's parent dies without closing its pool
+'''
+
+
+def _running(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has exited
+    except FileNotFoundError:
+        return False
+
+
+def test_workers_of_a_killed_sweep_exit_instead_of_lingering():
+    import subprocess
+    import time
+
+    parent = subprocess.Popen([sys.executable, "-c", PARENT.format(ENV_KWARGS=ENV_KWARGS)], stdout=subprocess.PIPE,
+                              stderr=subprocess.DEVNULL, text=True)
+    pids = [int(p) for p in parent.stdout.readline().split()]  # not to EOF: orphans would hold the pipe open
+    parent.wait(timeout=300)
+    parent.stdout.close()
+    assert len(pids) == 2
+    deadline = time.monotonic() + 120  # each finishes the episode it is on, then sees the parent gone
+    while any(_running(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    left = [p for p in pids if _running(p)]
+    for p in left:
+        os.kill(p, 9)
+    assert not left, f"workers {left} outlived their parent"

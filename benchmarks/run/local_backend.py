@@ -3,7 +3,8 @@
 Workers are started with the ``spawn`` method (a fresh interpreter: no inherited GL context or torch
 thread pool). The parent hands out one episode at a time and watches each worker: a worker that dies,
 or that reports no finished attempt within ``attempt_timeout_s``, is killed and replaced, and its
-episode is recorded as failed with the reason; the sweep goes on.
+episode is recorded as failed with the reason; the sweep goes on. A worker whose parent dies (a killed
+sweep) exits after the episode it is running instead of lingering as an orphan.
 """
 
 from __future__ import annotations
@@ -23,6 +24,10 @@ from benchmarks.run.episode import EpisodeRows, MetricsFn, run_episode
 from benchmarks.run.rows import EpisodeKey
 from graspfom.runtime import worker_threads
 from graspfom.policy import Policy
+
+
+#: How often an idle worker checks that the sweep's parent process is still alive [s].
+PARENT_CHECK_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -76,8 +81,14 @@ def _worker_main(spec: WorkerSpec, tasks: "mp.Queue", results: "mp.Queue", worke
         results.put(("fatal", worker_id, None, traceback.format_exc()))
         return
     results.put(("ready", worker_id, None, None))
+    parent = mp.parent_process()
     while True:
-        task = tasks.get()
+        try:
+            task = tasks.get(timeout=PARENT_CHECK_S)
+        except queue.Empty:
+            if parent is not None and not parent.is_alive():
+                break  # the sweep's parent died (killed, crashed): exit instead of waiting forever as an orphan
+            continue
         if task is None:
             break
         seed, episode = task
