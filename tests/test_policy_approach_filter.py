@@ -28,6 +28,9 @@ R_SIDE = np.stack([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], axis=1)
 
 
 FLOATING = SimConfig(robot="floating")
+#: The default filter with the widths left as proposed (``widen`` off), for tests of the other stages that
+#: compare whole rows.
+AS_PROPOSED = ApproachFilterConfig(widen=0.0)
 
 
 class Fixed:
@@ -93,9 +96,9 @@ def test_filter_can_drop_approaches_far_from_vertical(scene):
     side = (R_SIDE, np.array([c[0] - 0.3, c[1], 0.35]), 0.06)  # horizontal approach high above everything
     free = (R_DOWN, np.array([c[0], c[1], top + 0.01]), 0.10)
     grasps = _rows(obs, [side, free])
-    tilt = ApproachFilter(Fixed(grasps), ApproachFilterConfig(max_tilt_deg=50.0), FLOATING)(obs)
+    tilt = ApproachFilter(Fixed(grasps), dataclasses.replace(AS_PROPOSED, max_tilt_deg=50.0), FLOATING)(obs)
     np.testing.assert_allclose(tilt.grasps.array, grasps.array[1:])
-    any_tilt = ApproachFilter(Fixed(grasps), sim_config=FLOATING)(obs)  # no tilt cut by default
+    any_tilt = ApproachFilter(Fixed(grasps), AS_PROPOSED, FLOATING)(obs)  # no tilt cut by default
     np.testing.assert_allclose(any_tilt.grasps.array, grasps.array)  # both approaches are free
 
 
@@ -174,9 +177,9 @@ def test_reach_ranks_an_unreachable_high_score_grasp_below_a_reachable_one(scene
         assert len(out.grasps) == 2 and np.all(np.diff(out.grasps.scores) <= 0)
         np.testing.assert_allclose(out.grasps.translations[0], grasps.translations[1])  # the reachable one first
         assert out.grasps.scores[0] > 0.45 and out.grasps.scores[1] < 0.3  # score × P(reach)
-        raw = ApproachFilter(Fixed(grasps), ApproachFilterConfig(reach_weight=0.0))(obs)
+        raw = ApproachFilter(Fixed(grasps), dataclasses.replace(AS_PROPOSED, reach_weight=0.0))(obs)
         np.testing.assert_allclose(raw.grasps.array, grasps.array)  # unweighted: the policy's order
-        floating = ApproachFilter(Fixed(grasps), sim_config=FLOATING)(obs)
+        floating = ApproachFilter(Fixed(grasps), AS_PROPOSED, FLOATING)(obs)
         np.testing.assert_allclose(floating.grasps.array, grasps.array)  # the floating hand reaches everything
     finally:
         sim.close()
@@ -311,7 +314,7 @@ def test_single_object_drops_a_grasp_whose_fingers_would_close_on_two_objects():
     on_a = (R_DOWN, np.array([0.0, 0.0, 0.05]), 0.03)
     across = (R_DOWN, np.array([0.03, 0.0, 0.05]), 0.09)
     grasps = _rows(obs, [across, on_a])
-    config = ApproachFilterConfig(meshes=False, repeat_distance=0.0, single_object=False)
+    config = ApproachFilterConfig(meshes=False, repeat_distance=0.0, single_object=False, widen=0.0)
     plain = ApproachFilter(Fixed(grasps), config, FLOATING)(obs)
     np.testing.assert_allclose(plain.grasps.array, grasps.array)  # neither hand touches anything on its way in
     assert ApproachFilterConfig().single_object  # on by default
@@ -329,7 +332,7 @@ def test_deepen_takes_the_deepest_free_depth_above_the_table():
     poses = [on_tall, on_low]
     grasps = GraspGroup.from_poses(np.stack([p[0] for p in poses]), np.stack([p[1] for p in poses]), [0.03, 0.03],
                                    depths=[0.01, 0.01], scores=[0.9, 0.8]).transformed(invert_transform(obs["T_world_cam"]))
-    config = ApproachFilterConfig(meshes=False, repeat_distance=0.0)
+    config = ApproachFilterConfig(meshes=False, repeat_distance=0.0, widen=0.0)
     kept = ApproachFilter(Fixed(grasps), config, FLOATING)(obs).grasps
     np.testing.assert_allclose(kept.depths, [0.01, 0.01])  # off by default: the proposed depths
     deep = ApproachFilter(Fixed(grasps), dataclasses.replace(config, deepen=0.03), FLOATING)(obs).grasps
@@ -348,9 +351,10 @@ def test_widen_opens_to_the_widest_width_that_stays_clear_of_a_neighbour():
                            ((0.03, 0.06, 0.05), (0.0415 + 0.015, 0.15))])
     grasps = _rows(obs, [(R_DOWN, np.array([0.0, 0.0, 0.05]), 0.03), (R_DOWN, np.array([0.0, 0.15, 0.05]), 0.03)])
     config = ApproachFilterConfig(meshes=False, repeat_distance=0.0)
-    assert config.widen == 0.0  # off by default: the proposed widths
-    np.testing.assert_allclose(ApproachFilter(Fixed(grasps), config, FLOATING)(obs).grasps.widths, [0.03, 0.03])
-    wide = ApproachFilter(Fixed(grasps), dataclasses.replace(config, widen=0.02), FLOATING)
+    assert config.widen == 0.02  # on by default
+    off = dataclasses.replace(config, widen=0.0)
+    np.testing.assert_allclose(ApproachFilter(Fixed(grasps), off, FLOATING)(obs).grasps.widths, [0.03, 0.03])
+    wide = ApproachFilter(Fixed(grasps), config, FLOATING)
     out = wide(obs).grasps
     assert out.widths[0] == pytest.approx(0.05)  # nothing beside a: the full 2 cm more
     # b: wider than proposed, narrower than the full 2 cm, and the widest free step (5 mm more collides with c)

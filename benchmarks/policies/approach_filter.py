@@ -26,7 +26,8 @@ The wrapper, in order:
    sweeps, :func:`graspfom.grasp.approach_check.closing_box`) holds ``min_points`` or more observed points of
    objects other than the one with most points there (instance mask): the hand would close on two objects.
    With ``deepen`` > 0 each surviving grasp is then tried deeper, deepest first in 1 cm steps up to ``deepen``
-   more (and at most ``max_depth``), and takes the deepest depth at which it passes every test of steps 2–3.
+   more (and at most ``max_depth``), and takes the deepest depth at which it passes every test of steps 2–3;
+   with ``widen`` > 0 (2 cm by default) it is then opened wider the same way, in 5 mm steps, widest first.
 4. **repeats**: a grasp like one sent before, on a scene that has not changed around it (that attempt lifted
    and moved nothing), goes last (:mod:`benchmarks.policies.repeats`).
 
@@ -87,10 +88,15 @@ class ApproachFilterConfig:
     table_clearance: how far [m] the swept hand may dip below the table top before it counts as a collision.
     meshes: also test the policy's predicted meshes (completion-aware).
     mesh_tolerance: the hand is shrunk by this much [m] on each side for mesh points.
-    mesh_min_points: mesh surface points inside the swept hand that make a grasp collide.
+    mesh_min_points: mesh surface points inside the swept hand that make a grasp collide (one voxel's, as for
+        the observed points: ``min_points``).
     candidates: most grasps collision-tested (best first, in batches of :data:`BATCH`).
     max_grasps: length of the returned list (testing stops once this many survive).
-    min_points: observed points inside the swept hand that make a grasp collide (depth noise tolerance).
+    min_points: observed points inside the swept hand (and of a second object between the open fingers, for
+        ``single_object``) that make a grasp collide. One voxel's point: a finger that grazes a neighbour's
+        edge leaves only a point or two in the 4 mm cloud. 3 → 1 (with ``mesh_min_points``), 200 paired
+        Clutter-v0 episodes: GraspFoM GSR 79.6 → 80.1 %, first grasps 0 vs 4 episodes lifted only with it;
+        antipodal (with ``widen``) `collision` 66 → 38, GSR 74.6 → 75.6 %, first grasps 84.5 → 87.0 %.
     clearance: every box of the swept hand is grown by this much [m] on each side for observed points (the
         space a finger corner needs beside a surface the depth image samples only every few millimetres). 3 mm:
         GraspFoM's approach collisions 43 → 27 in 100 paired episodes of pile-seen-v2 (its fingertips had
@@ -108,7 +114,12 @@ class ApproachFilterConfig:
     max_depth: the deepest a grasp is made by ``deepen`` [m] (GraspNet's deepest label, 4 cm).
     widen: how much wider [m] each surviving grasp is tried (5 mm steps, widest first; 0: widths as proposed),
         keeping the widest width that passes every test of steps 2–3, at most the opening less
-        ``SimConfig.width_margin`` (beyond it the hand opens no further). Off by default.
+        ``SimConfig.width_margin`` (beyond it the hand opens no further). The attempt opens the fingers only
+        1 cm beyond the width on each side, and most of GraspFoM's approach collisions were a finger landing
+        on the aimed object itself (49 of 70 on Clutter-v0). 2 cm, 200 paired Clutter-v0 episodes: GraspFoM
+        GSR 79.6 → 81.8 %, cleared +3.1 points [+0.5, +5.8] (`slipped` 31 → 25, `empty` 29 → 24); antipodal,
+        whose widths come from its contact pair, unchanged (74.6 → 74.7 %); 4 cm was no better than 2 (82.0 %,
+        cleared +0.5 [−1.1, +2.3]).
     voxel: voxel size of the downsampled scene cloud and mesh points [m].
     stride: pixel stride of the back-projected depth image.
     repeat_distance, repeat_angle_deg: step 4, a grasp this close [m] and this aligned [deg] to one sent
@@ -121,15 +132,15 @@ class ApproachFilterConfig:
     table_clearance: float = 0.0
     meshes: bool = True
     mesh_tolerance: float = 0.002
-    mesh_min_points: int = 3
+    mesh_min_points: int = 1
     candidates: int = 256
     max_grasps: int = 50
-    min_points: int = 3
+    min_points: int = 1
     clearance: float = 0.003
     single_object: bool = True
     deepen: float = 0.0
     max_depth: float = 0.04
-    widen: float = 0.0
+    widen: float = 0.02
     voxel: float = 0.004
     stride: int = 2
     repeat_distance: float = 0.02

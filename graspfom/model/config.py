@@ -83,8 +83,10 @@ class ModelConfig:
         hand_open_margin, hand_pregrasp: the physical hand's opening margin and approach distance [m]
             (``SimConfig.width_margin`` / ``pregrasp_distance``).
         hand_clearance: the physical hand's boxes are grown by this much [m] on each side for the observed
-            points inside pose NMS (the approach filter's ``clearance``, so that NMS keeps, of each cluster,
-            a grasp the filter will let through).
+            points inside pose NMS (e.g. the approach filter's 3 mm ``clearance``, so that NMS keeps, of each
+            cluster, a grasp the filter will let through). 3 mm on 200 paired Clutter-v0 episodes (with the
+            filter's defaults): GSR 82.2 → 82.2 %, first grasps 1 vs 2 episodes lifted only without / with
+            it — no effect, so 0 by default.
     """
 
     latent_channels: int = 8
