@@ -20,9 +20,18 @@ import numpy.typing as npt
 from graspfom.errors import CacheError
 
 
+#: (``$GRASPFOM_CACHE``, ``$HOME``) → the cache folder they name: a scene build asks for it once per mesh part
+#: (hundreds per reset), and building the path each time cost ~25 ms of a reset.
+_roots: dict[tuple[str | None, str | None], Path] = {}
+
+
 def cache_root() -> Path:
     """The cache folder: ``$GRASPFOM_CACHE`` or ``~/.cache/graspfom``."""
-    return Path(os.environ.get("GRASPFOM_CACHE") or Path.home() / ".cache" / "graspfom")
+    key = (os.environ.get("GRASPFOM_CACHE"), os.environ.get("HOME"))
+    root = _roots.get(key)
+    if root is None:
+        root = _roots[key] = Path(key[0] or Path.home() / ".cache" / "graspfom")
+    return root
 
 
 def _canonical(value: Any) -> Any:

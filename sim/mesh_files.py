@@ -24,8 +24,9 @@ from assets.types import MeshData
 
 #: Sub-folder of the cache holding the ``.msh`` files.
 MESH_DIR = "mesh"
-#: id(mesh) → (weak reference to it, its file): assets live for a whole sweep, so each mesh is hashed once.
-_known: dict[int, tuple[weakref.ref, Path]] = {}
+#: id(mesh) → (weak reference to it, its file, the cache root it is under): assets live for a whole sweep, so
+#: each mesh is hashed once.
+_known: dict[int, tuple[weakref.ref, Path, Path]] = {}
 _warned = False
 
 
@@ -43,9 +44,9 @@ def mesh_file(mesh: MeshData, root: Path | None = None) -> Path | None:
     None means "give MuJoCo the vertex arrays": the model is the same, only its compile is not cached.
     """
     global _warned
-    root = Path(root or cache_root())
+    root = cache_root() if root is None else Path(root)
     known = _known.get(id(mesh))
-    if known is not None and known[0]() is mesh and known[1].parent.parent == root:
+    if known is not None and known[0]() is mesh and known[2] == root:
         return known[1]
     data = msh_bytes(mesh)
     path = root / MESH_DIR / f"{cache_key(data)}.msh"
@@ -58,5 +59,5 @@ def mesh_file(mesh: MeshData, root: Path | None = None) -> Path | None:
                           "MuJoCo's mesh cache (same model, ~0.25 s slower per reset)", stacklevel=2)
             _warned = True
         return None
-    _known[id(mesh)] = (weakref.ref(mesh, lambda _, key=id(mesh): _known.pop(key, None)), path)
+    _known[id(mesh)] = (weakref.ref(mesh, lambda _, key=id(mesh): _known.pop(key, None)), path, root)
     return path
