@@ -10,6 +10,7 @@ import pytest
 
 import graspfom  # noqa: F401
 from assets.mesh import MESH_KIND
+from assets.physics import MASS_KIND
 from assets.physical_labels import load_physical_labels
 from benchmarks.calibration.labels import LabelValidation, label_key, physical_labels
 from benchmarks.calibration.run import run_calibration
@@ -42,8 +43,8 @@ def test_shipped_physical_labels_load_without_annotating(tmp_path, monkeypatch):
         assert (labels.tugged <= labels.held).all() and (labels.held <= labels.trials).all()
         tried += int(labels.trials.sum() > 0)
     assert tried >= len(pool.names) - 2  # objects with no grasp from above in any stable pose keep untried ones
-    # nothing was annotated, validated or cached (the prepared meshes of the objects are, by design)
-    assert not [p for p in tmp_path.rglob("*.npz") if p.parent.name != MESH_KIND]
+    # nothing was annotated, validated or cached (the prepared meshes and mass properties of the objects are)
+    assert not [p for p in tmp_path.rglob("*.npz") if p.parent.name not in (MESH_KIND, MASS_KIND)]
 
 
 def test_stale_shipped_labels_are_not_used(tmp_path, monkeypatch):
