@@ -92,3 +92,15 @@ def test_memory_trend_separates_cache_warm_up_from_a_leak():
     assert by_pid[1]["first_mb"] == 600 and by_pid[1]["max_mb"] == 800 and by_pid[1]["half_mb"] == 800
     assert by_pid[1]["slope_mb_per_100"] == pytest.approx(0.0, abs=1e-9)
     assert by_pid[2]["slope_mb_per_100"] == pytest.approx(200.0)
+
+
+def test_collision_kinds_read_from_reasons():
+    from benchmarks.analysis.summary import collision_kind
+
+    prefix = "robot-scene contact force 40 N during approach"
+    assert collision_kind(f"{prefix} (finger_right on slot 3 (the aimed object) 32 N, hand on slot 1 8 N)") == (
+        "hand on the aimed object")
+    assert collision_kind(f"{prefix} (finger_left on slot 4 33 N)") == "hand on another object"
+    assert collision_kind(f"{prefix} (link4 on slot 4 15 N, link5 on slot 4 15 N)") == "arm on an object"
+    assert collision_kind(f"{prefix} (finger_left on the table 40 N)") == "on the table"
+    assert collision_kind(prefix) == "not named"  # a row written before the pairs were named

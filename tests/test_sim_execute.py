@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from benchmarks.analysis.summary import collision_kind
 from graspfom.grasp import R_GRASP_TCP, GraspGroup, invert_transform, look_rotation
 from sim import Outcome, SimConfig, Simulator
 from sim.primitives import box_asset, resting_pose, ycb_asset
@@ -73,6 +74,7 @@ def test_fingers_driven_into_table_is_collision(robot):
     assert r.details["force"] > sim.config.collision_force
     assert "approach" in r.reason
     assert "on the table" in r.reason and "finger" in r.reason  # what pressed on what
+    assert collision_kind(r.reason) == "on the table"
 
 
 def test_fingers_opened_narrower_than_the_object_collide_on_it_and_say_so():
@@ -80,6 +82,7 @@ def test_fingers_opened_narrower_than_the_object_collide_on_it_and_say_so():
     r = sim.execute(top_grasp(sim, 0, 0.02), sim.config.camera.T_world_cam)  # 2 cm apart over a 5 cm box
     assert r.outcome is Outcome.COLLISION, r.reason
     assert "on slot 0 (the aimed object)" in r.reason, r.reason
+    assert collision_kind(r.reason) == "hand on the aimed object"  # what reports count it as
 
 
 def test_a_finger_landing_on_a_neighbour_names_the_neighbour():
@@ -91,6 +94,7 @@ def test_a_finger_landing_on_a_neighbour_names_the_neighbour():
     assert r.outcome is Outcome.COLLISION, r.reason
     assert "on slot 1 " in r.reason and "(the aimed object)" not in r.reason, r.reason
     assert r.details["aimed_slot"] == 0
+    assert collision_kind(r.reason) == "hand on another object"
 
 
 def test_out_of_reach_is_unreachable_with_residual():

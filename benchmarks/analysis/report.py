@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
@@ -17,7 +18,7 @@ import numpy as np  # noqa: E402
 from benchmarks.run.records import read_jsonl  # noqa: E402
 from benchmarks.run.rows import AttemptRow, EpisodeRow, attempt_rows, episode_rows  # noqa: E402
 from benchmarks.analysis.ap_success import ap_success_section
-from benchmarks.analysis.summary import memory_trend, summarize  # noqa: E402
+from benchmarks.analysis.summary import COLLISION_KINDS, collision_kind, memory_trend, summarize  # noqa: E402
 
 OUTCOME_ORDER = ("success", "multiple", "empty", "slipped", "collision", "unreachable", "invalid")
 
@@ -134,6 +135,12 @@ def write_report(run_dirs: Sequence[str | Path], out: str | Path, videos: Sequen
     lines += ["| run | " + " | ".join(OUTCOME_ORDER) + " |", "|---" * (len(OUTCOME_ORDER) + 1) + "|"]
     for label, s in zip(labels, summaries):
         lines.append(f"| {label} | " + " | ".join(str(s["outcomes"].get(o, 0)) for o in OUTCOME_ORDER) + " |")
+    kinds = [Counter(collision_kind(a.reason) for a in run.attempts if a.outcome == "collision") for run in loaded]
+    if any(kinds):
+        lines += ["", "What the robot pressed on in each `collision` (its largest contact, from the reasons):", "",
+                  "| run | " + " | ".join(COLLISION_KINDS) + " |", "|---" * (len(COLLISION_KINDS) + 1) + "|"]
+        lines += [f"| {label} | " + " | ".join(str(k.get(c, 0)) for c in COLLISION_KINDS) + " |"
+                  for label, k in zip(labels, kinds)]
     if ap_lines:
         lines += ["", "## Does offline AP predict a lift?", "",
                   "Each attempt's observation: the AP of the policy's ranked list against whether its top grasp "

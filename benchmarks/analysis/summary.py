@@ -55,6 +55,28 @@ def memory_trend(episodes: EpisodeRows) -> list[dict[str, float]]:
     return out
 
 
+#: What the largest contact of a ``collision`` attempt was, read from its reason (the wording of
+#: ``sim.outcome.describe_contacts``: ``(<robot body> on <slot k [(the aimed object)] | the table> <f> N, ...)``).
+COLLISION_KINDS = ("hand on the aimed object", "hand on another object", "arm on an object", "on the table",
+                   "not named")
+
+
+def collision_kind(reason: str) -> str:
+    """The :data:`COLLISION_KINDS` entry of a ``collision`` reason's first (largest) contact pair; "not named"
+    for reasons that list none (runs made before the pairs were named)."""
+    start, end = reason.find(" ("), reason.rfind(")")
+    if start < 0 or end < start:
+        return "not named"
+    body, _, what = reason[start + 2:end].split(", ")[0].partition(" on ")
+    if what.startswith("the table"):
+        return "on the table"
+    if not what.startswith("slot "):
+        return "not named"
+    if body.startswith("link"):  # the Panda's arm links; the hand, its fingers and the floating mount are the hand
+        return "arm on an object"
+    return "hand on the aimed object" if "(the aimed object)" in what else "hand on another object"
+
+
 def summarize(attempts: AttemptRows, episodes: EpisodeRows, rng: np.random.Generator) -> dict[str, Any]:
     """The summary dict of one run (what ``summary.json`` holds)."""
     attempts, episodes = attempt_rows(attempts), episode_rows(episodes)
