@@ -24,9 +24,8 @@ from assets.types import MeshData
 
 #: Sub-folder of the cache holding the ``.msh`` files.
 MESH_DIR = "mesh"
-#: id(mesh) → (weak reference to it, its file, the cache root it is under): assets live for a whole sweep, so
-#: each mesh is hashed once.
-_known: dict[int, tuple[weakref.ref, Path, Path]] = {}
+#: id(mesh) → (weak reference to it, its file): assets live for a whole sweep, so each mesh is hashed once.
+_known: dict[int, tuple[weakref.ref, Path]] = {}
 _warned = False
 
 
@@ -46,7 +45,7 @@ def mesh_file(mesh: MeshData, root: Path | None = None) -> Path | None:
     global _warned
     root = cache_root() if root is None else Path(root)
     known = _known.get(id(mesh))
-    if known is not None and known[0]() is mesh and known[2] == root:
+    if known is not None and known[0]() is mesh and known[1].parent.parent == root:
         return known[1]
     data = msh_bytes(mesh)
     path = root / MESH_DIR / f"{cache_key(data)}.msh"
@@ -59,5 +58,5 @@ def mesh_file(mesh: MeshData, root: Path | None = None) -> Path | None:
                           "MuJoCo's mesh cache (same model, ~0.25 s slower per reset)", stacklevel=2)
             _warned = True
         return None
-    _known[id(mesh)] = (weakref.ref(mesh, lambda _, key=id(mesh): _known.pop(key, None)), path, root)
+    _known[id(mesh)] = (weakref.ref(mesh, lambda _, key=id(mesh): _known.pop(key, None)), path)
     return path

@@ -56,10 +56,8 @@ class PhysicsMonitor:
         return int((self._counts() - self._base).sum())
 
     def ok(self) -> bool:
-        """False after a NaN/inf state, a new watched warning, or a speed above ``MAX_SPEED``."""
-        d = self.data
-        finite = np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all() and np.isfinite(d.qacc).all()
-        return bool(finite) and self.new_warnings() == 0 and float(np.abs(d.qvel).max(initial=0.0)) < MAX_SPEED
+        """False after a NaN/inf state, a new watched warning, or a speed above ``MAX_SPEED`` (:meth:`problem`)."""
+        return not self.problem()
 
     def problem(self) -> str:
         """What made :meth:`ok` false, e.g. ``MuJoCo warning mjWARN_BADQACC (1)`` or ``speed 143 (dof 17 of body
