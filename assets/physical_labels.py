@@ -16,10 +16,13 @@ held      (N,) i4        of those, strict successes (lifted and still held after
 tugged    (N,) i4        of those, successes that also kept the object through the tug test
 ========= ============== ===================================================================
 
-The key is the sha256 of :data:`PHYSICAL_LABEL_VERSION`, the asset's geometry and mass properties (visual
-mesh, collision hulls, mass, centre of mass, inertia, friction), the selection parameters and the physics
-fingerprint (:func:`sim.fingerprint.physics_fingerprint`): an entry made by another version, for other
-hulls, parameters or physics is never used. Entries are looked up in the set's shipped folder
+The key is the sha256 of :data:`PHYSICAL_LABEL_VERSION`, the asset's geometry and mass properties (where
+its visual mesh came from, collision hulls, mass, centre of mass, inertia, friction), the selection
+parameters and the physics fingerprint (:func:`sim.fingerprint.physics_fingerprint`): an entry made by
+another version, for other hulls, parameters or physics is never used. A file-based object's visual mesh
+enters as its hull key (the source file's bytes, scale, repair version and CoACD settings), not as its
+vertices: meshes whose fragments the repair drops come out in another vertex order on another machine,
+which would re-key their labels although nothing physical differs (the visual mesh has no contacts or mass). Entries are looked up in the set's shipped folder
 (``<shipped_dir>/labels/<name>.npz``) first, then in the cache (kind ``physical_labels``).
 """
 
@@ -37,7 +40,7 @@ from assets.types import ObjectAsset
 from graspfom.errors import CacheError
 from graspfom.grasp import GraspGroup
 
-PHYSICAL_LABEL_VERSION = "physical-labels-v1"
+PHYSICAL_LABEL_VERSION = "physical-labels-v2"
 KIND = "physical_labels"
 SHIPPED_SUBDIR = "labels"
 
@@ -80,7 +83,9 @@ def physical_label_key(asset: ObjectAsset, params: Mapping[str, Any], physics: s
     """The cache key of ``asset``'s physical labels for the selection ``params`` and physics fingerprint."""
     hulls = [np.concatenate([quantized(p.vertices).ravel(), p.faces.ravel().astype(np.float64)])
              for p in asset.collision]
-    return cache_key(PHYSICAL_LABEL_VERSION, quantized(asset.visual.vertices), asset.visual.faces, *hulls,
+    source = asset.metadata.get("hull_key")  # file-based objects: where the visual mesh came from (module doc)
+    visual = (source,) if source else (quantized(asset.visual.vertices), asset.visual.faces)
+    return cache_key(PHYSICAL_LABEL_VERSION, *visual, *hulls,
                      quantized([asset.mass, asset.friction]), quantized(asset.com), quantized(asset.inertia),
                      dict(params), physics)
 

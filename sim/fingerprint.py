@@ -21,12 +21,23 @@ from sim import execute
 from sim.config import SimConfig
 from sim.objects import ObjectContact
 
+#: The MuJoCo release the shipped physical labels and the protocols' fingerprints were made with; pyproject.toml
+#: pins it (the fingerprint hashes the version, so another release re-keys every physical outcome).
+PINNED_MUJOCO = "4.1.0"
 #: SimConfig fields that do not affect an attempt's physics.
 NOT_PHYSICS = ("camera", "extra_cameras", "depth_noise", "walls", "sleep", "settle_tol")
 #: Module constants of :mod:`sim.execute` that shape an attempt.
 EXECUTE_CONSTANTS = ("APPROACH_WAYPOINTS", "LIFT_WAYPOINTS", "ABOVE_HEIGHT", "ABOVE_POS_TOL", "ABOVE_ROT_TOL",
                      "CLOSE_TIME", "ARRIVE_POS_TOL", "ARRIVE_ROT_TOL", "TRANSIT_SPEED",
                      "APPROACH_SPEED", "LIFT_SPEED", "TUG_DIRECTIONS", "TUG_TIME", "TUG_ACCEL")
+
+
+def version_hint() -> str:
+    """Why a fingerprint may differ, when the installed MuJoCo is not :data:`PINNED_MUJOCO` ("" when it is)."""
+    if mujoco.__version__ == PINNED_MUJOCO:
+        return ""
+    return (f"MuJoCo {mujoco.__version__} is installed but the shipped labels and protocols were made with "
+            f"MuJoCo {PINNED_MUJOCO} (pip install mujoco=={PINNED_MUJOCO})")
 
 
 def physics_fingerprint(config: SimConfig) -> str:

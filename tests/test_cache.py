@@ -68,3 +68,25 @@ def test_keys_of_computed_floats_ignore_last_bit_noise_but_not_physical_changes(
     assert physical_label_key(noisy, {"p": 1}, "f" * 64) == key
     heavier = dataclasses.replace(box, mass=box.mass * 1.001)
     assert physical_label_key(heavier, {"p": 1}, "f" * 64) != key
+
+
+def test_a_file_objects_label_key_follows_its_source_not_its_vertex_order():
+    # Meshes whose fragments the repair drops come out in another vertex order on another machine; the
+    # labels' physics (hulls, mass properties) is the same, so their key must be too.
+    import dataclasses
+
+    from assets.physical_labels import physical_label_key
+    from assets.types import MeshData
+    from sim.primitives import box_asset
+
+    box = box_asset()
+    filed = dataclasses.replace(box, metadata={**box.metadata, "hull_key": "a" * 64})
+    v, f = box.visual.vertices, box.visual.faces
+    perm = np.arange(len(v))[::-1]
+    reordered = MeshData(v[perm], np.argsort(perm)[f][::-1])
+    key = physical_label_key(filed, {"p": 1}, "f" * 64)
+    assert physical_label_key(dataclasses.replace(filed, visual=reordered), {"p": 1}, "f" * 64) == key
+    assert physical_label_key(dataclasses.replace(filed, metadata={"hull_key": "b" * 64}), {"p": 1}, "f" * 64) != key
+    # without a source (generated objects) the vertices themselves are the identity
+    assert physical_label_key(dataclasses.replace(box, visual=reordered), {"p": 1}, "f" * 64) != \
+        physical_label_key(box, {"p": 1}, "f" * 64)

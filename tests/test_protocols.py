@@ -3,6 +3,7 @@ run on them as paired variants of one policy and are judged by their paired inte
 
 import dataclasses
 import json
+from pathlib import Path
 
 import pytest
 
@@ -29,6 +30,17 @@ def test_a_protocol_whose_physics_changed_is_refused():
         protocol("pile-seen-v0")
     with pytest.raises(ConfigError, match="retired.*pile-seen-v2"):
         protocol("pile-seen-v1")
+
+
+def test_another_mujoco_release_is_named_with_the_pinned_one(monkeypatch):
+    import mujoco
+    from sim.fingerprint import PINNED_MUJOCO
+
+    pyproject = (Path(__file__).parents[1] / "pyproject.toml").read_text()
+    assert f'"mujoco=={PINNED_MUJOCO}"' in pyproject  # the pin and the constant are one fact
+    monkeypatch.setattr(mujoco, "__version__", "99.0.0")  # the fingerprint hashes the version: it changes
+    with pytest.raises(ConfigError, match=rf"MuJoCo 99\.0\.0 is installed.*pip install mujoco=={PINNED_MUJOCO}"):
+        check_protocol(protocol("pile-seen-v2"))
 
 
 def test_a_shortened_run_is_marked_unofficial_on_the_leaderboard(tmp_path, capsys):

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Callable, Sequence
+import warnings
 
 import numpy as np
 
@@ -88,8 +89,12 @@ def validation_sim_config():
 
 
 def label_key(asset: ObjectAsset, params: LabelValidation) -> str:
-    from sim.fingerprint import physics_fingerprint
+    from sim.fingerprint import physics_fingerprint, version_hint
 
+    hint = version_hint()
+    if hint:  # warned once per process (warnings' default filter): every shipped label file will miss
+        warnings.warn(f"{hint}; the shipped physical labels do not match it and are rebuilt into the cache "
+                      "(about 45 minutes for the default set on 2 cores)", stacklevel=2)
     return physical_label_key(asset, params.key_params(), physics_fingerprint(validation_sim_config()))
 
 

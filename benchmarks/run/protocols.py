@@ -144,9 +144,13 @@ def check_protocol(p: Protocol) -> None:
     changed = [what for what, now, then in (("physics", physics, p.physics), ("objects", objects, p.objects))
                if now != then]
     if changed:
+        from sim.fingerprint import version_hint
+
+        hint = version_hint()
         raise ConfigError(f"protocol {p.name}: the {' and the '.join(changed)} changed since it was defined, so "
-                          f"its results would not be comparable; define a new version of it "
-                          f"(benchmarks/run/protocols.py) instead of running this one")
+                          f"its results would not be comparable; "
+                          + (f"{hint}" if hint else "define a new version of it (benchmarks/run/protocols.py) "
+                             "instead of running this one"))
 
 
 def describe(p: Protocol) -> str:
