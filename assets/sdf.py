@@ -21,15 +21,18 @@ from __future__ import annotations
 
 from dataclasses import asdict
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import trimesh
-from scipy import ndimage
-from scipy.spatial import cKDTree
 
 from assets.cache import cache_key, cached_npz
 from assets.types import MeshData, ObjectAsset
 from graspfom.grasp.annotate import AnnotatorConfig, annotate_object
 from graspfom.grasp.sdf import SdfGrid
+
+if TYPE_CHECKING:  # trimesh and scipy are imported where a field is built: loading a cached one needs neither
+    import trimesh
+    from scipy.spatial import cKDTree
 
 SDF_VERSION = "sdf-v1"
 LABEL_VERSION = "labels-v1"
@@ -40,14 +43,21 @@ MAX_SAMPLES = 600_000
 LABEL_SURFACE_SAMPLES = 30_000
 
 
-def _mesh_of(obj: ObjectAsset | MeshData | trimesh.Trimesh) -> trimesh.Trimesh:
+def _arrays_of(obj: ObjectAsset | MeshData | trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices float64, faces int64) of an object's visual mesh, a MeshData or a trimesh."""
     if isinstance(obj, ObjectAsset):
         obj = obj.visual
-    if isinstance(obj, MeshData):
-        return trimesh.Trimesh(obj.vertices, obj.faces, process=False)
+    if isinstance(obj, MeshData) or type(obj).__name__ == "Trimesh":
+        return np.asarray(obj.vertices, dtype=np.float64), np.asarray(obj.faces, dtype=np.int64)
+    raise TypeError(f"expected an ObjectAsset, MeshData or trimesh.Trimesh, got {type(obj).__name__}")
+
+
+def _mesh_of(obj: ObjectAsset | MeshData | trimesh.Trimesh) -> trimesh.Trimesh:
+    import trimesh
+
     if isinstance(obj, trimesh.Trimesh):
         return obj
-    raise TypeError(f"expected an ObjectAsset, MeshData or trimesh.Trimesh, got {type(obj).__name__}")
+    return trimesh.Trimesh(*_arrays_of(obj), process=False)
 
 
 def _check_params(resolution: float, padding: float) -> None:
@@ -64,6 +74,8 @@ def _exact_band(mesh: trimesh.Trimesh, points: np.ndarray, tree: cKDTree, face_i
     The sign comes from the candidate face whose normal is most aligned with the offset (a pseudo-normal
     rule that is right on edges and corners of closed meshes).
     """
+    import trimesh
+
     out = np.empty(len(points))
     tris, fn = mesh.triangles, mesh.face_normals
     for s in range(0, len(points), chunk):
@@ -86,6 +98,10 @@ def _exact_band(mesh: trimesh.Trimesh, points: np.ndarray, tree: cKDTree, face_i
 def compute_sdf(mesh: trimesh.Trimesh, resolution: float = DEFAULT_RESOLUTION,
                 padding: float = DEFAULT_PADDING) -> SdfGrid:
     """Builds the SDF of a (watertight) triangle mesh, uncached. See the module docstring."""
+    import trimesh
+    from scipy import ndimage
+    from scipy.spatial import cKDTree
+
     _check_params(resolution, padding)
     if len(mesh.faces) == 0:
         raise ValueError("cannot build an SDF of a mesh without faces")
@@ -120,12 +136,12 @@ def object_sdf(obj: ObjectAsset | MeshData | trimesh.Trimesh, resolution: float 
         padding: margin around the bounding box [m] (default 20 mm, at least 2 cells).
     """
     _check_params(resolution, padding)
-    mesh = _mesh_of(obj)
-    key = cache_key(SDF_VERSION, np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64),
+    vertices, faces = _arrays_of(obj)
+    key = cache_key(SDF_VERSION, vertices, faces,
                     {"resolution": float(resolution), "padding": float(padding), "seed": SAMPLE_SEED})
 
     def build() -> dict[str, np.ndarray]:
-        grid = compute_sdf(mesh, resolution, padding)
+        grid = compute_sdf(_mesh_of(obj), resolution, padding)
         return {"values": grid.values, "origin": grid.origin, "resolution": np.array(grid.resolution)}
 
     data, _ = cached_npz("sdf", key, build)
@@ -134,6 +150,8 @@ def object_sdf(obj: ObjectAsset | MeshData | trimesh.Trimesh, resolution: float 
 
 def surface_samples(obj: ObjectAsset | MeshData | trimesh.Trimesh, count: int = LABEL_SURFACE_SAMPLES) -> np.ndarray:
     """(count, 3) area-uniform surface samples [m] with a fixed seed."""
+    import trimesh
+
     return trimesh.sample.sample_surface(_mesh_of(obj), int(count), seed=SAMPLE_SEED)[0]
 
 

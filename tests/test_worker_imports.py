@@ -1,5 +1,5 @@
 """What a sweep worker imports: a heuristic policy's worker loads neither torch nor trimesh once the caches hold
-its objects (meshes, hulls, mass properties), so it starts without paying for them."""
+its objects (meshes, hulls, mass properties, SDFs), so it starts without paying for them."""
 
 from __future__ import annotations
 
@@ -11,9 +11,12 @@ WORKER = """
 import json, sys, warnings
 warnings.simplefilter("ignore")
 from benchmarks.run.local_backend import WorkerSpec, build_worker
-env, policy, metrics = build_worker(WorkerSpec("GraspFoM-Clutter-v0", {}, "topdown", {}, "test"))
-for seed in range(3):
+from benchmarks.run.episode import run_episode
+spec = WorkerSpec("GraspFoM-Clutter-v0", {}, "topdown", {}, "test")
+env, policy, metrics = build_worker(spec)
+for seed in range(2):
     env.reset(seed=seed)
+run_episode(env, policy, spec.episode_key(0, 0), metrics)  # the offline metrics load cached SDFs
 env.close()
 print(json.dumps(sorted(m for m in ("torch", "trimesh", "networkx") if m in sys.modules)))
 """
