@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from graspfom.grasp import rotation_angle_between
-from sim.ik import default_seeds, shared_ik
+from sim.ik import PandaIK, default_seeds, shared_ik
 from sim.robot import ARM_JOINTS, FINGER_JOINTS, PANDA_DQ_MAX, PARK_Q
 from sim.scene import FLOATING_PARK
 
@@ -77,6 +77,21 @@ class HandDriver:
         self.set_gripper(half_opening)
 
 
+def plan_joint_refs(ik: PandaIK, targets: list[np.ndarray], q_start: np.ndarray | None, pos_tol: float,
+                    rot_tol: float) -> tuple[list[np.ndarray], list[tuple[float, float]]]:
+    """The arm's plan of ``targets`` (``T_world_tcp``, in order), each IK seeded with the previous solution
+    (the first with :func:`sim.ik.default_seeds` of ``q_start``); returns (7,) joint refs and residuals.
+    Kinematics only (the IK model holds the robot and the table), so the same targets always plan the same."""
+    refs, res = [], []
+    q_prev = q_start
+    for T in targets:
+        r = ik.solve_robust(T, default_seeds(q_prev), pos_tol, rot_tol)
+        refs.append(r.q)
+        res.append((r.pos_err, r.rot_err))
+        q_prev = r.q
+    return refs, res
+
+
 class ArmDriver(HandDriver):
     """Panda arm: references are (7,) joint angles tracked by the position servos."""
 
@@ -95,15 +110,7 @@ class ArmDriver(HandDriver):
     def plan(self, targets: list[np.ndarray], q_start: np.ndarray | None, pos_tol: float,
              rot_tol: float) -> tuple[list[np.ndarray], list[tuple[float, float]]]:
         """IK of each target in order, each seeded with the previous solution; returns refs, residuals."""
-        refs, res = [], []
-        q_prev = q_start
-        for i, T in enumerate(targets):
-            seeds = default_seeds(q_prev)
-            r = self.ik.solve_robust(T, seeds, pos_tol, rot_tol)
-            refs.append(r.q)
-            res.append((r.pos_err, r.rot_err))
-            q_prev = r.q
-        return refs, res
+        return plan_joint_refs(self.ik, targets, q_start, pos_tol, rot_tol)
 
     def reference(self, refs: list[np.ndarray], s: float) -> np.ndarray:
         x = min(max(s, 0.0), 1.0) * (len(refs) - 1)

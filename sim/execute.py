@@ -35,6 +35,7 @@ the ~1 N of a finger brushing an object) the attempt is ``collision``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from dataclasses import dataclass
@@ -46,7 +47,8 @@ import numpy.typing as npt
 
 from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup, check_transform, rotation_angle_between
 from sim.config import SimConfig
-from sim.drivers import ArmDriver, FloatingDriver
+from sim.drivers import ArmDriver, FloatingDriver, plan_joint_refs
+from sim.ik import shared_ik
 from sim.index import SceneIndex
 from sim.outcome import OutcomeJudge, PhysicsMonitor, Verdict, describe_contacts, nearest_slot
 from sim.robot import SQUEEZE_PAST
@@ -148,6 +150,79 @@ class PreparedGrasp:
     plan: WaypointPlan
 
 
+#: ``planner(targets, q_start, pos_tol, rot_tol) -> (refs, residuals)``: a driver's ``plan``
+#: (:func:`sim.drivers.plan_joint_refs` for the arm).
+Planner = Callable[[list[np.ndarray], "np.ndarray | None", float, float],
+                   tuple[list[np.ndarray], list[tuple[float, float]]]]
+
+
+def plan_waypoints(T_tcp: np.ndarray, cfg: SimConfig, planner: Planner) -> WaypointPlan:
+    """Waypoint references of one tcp target (world frame): above, pregrasp, the approach line, the lift line."""
+    approach = T_tcp[:3, 2]
+    T_pre = T_tcp.copy()
+    T_pre[:3, 3] = T_tcp[:3, 3] - cfg.pregrasp_distance * approach
+    T_above = T_pre.copy()
+    T_above[2, 3] = max(T_pre[2, 3], ABOVE_HEIGHT)
+    T_lift = T_tcp.copy()
+    T_lift[2, 3] += cfg.lift_height
+    # The grasp pose first (robust seeds): when it is out of reach nothing else is solved.
+    key, key_res = planner([T_tcp], None, cfg.ik_pos_tol, cfg.ik_rot_tol)
+    if not (key_res[0][0] <= cfg.ik_pos_tol and key_res[0][1] <= cfg.ik_rot_tol):
+        zero = (float("nan"), float("nan"))
+        return WaypointPlan(None, {"above": zero, "pregrasp": zero, "grasp": key_res[0], "lift": zero}, False)
+    targets = [T_above, T_pre] + _line(T_pre, T_tcp, APPROACH_WAYPOINTS) + _line(T_tcp, T_lift, LIFT_WAYPOINTS)
+    refs, res = planner(targets, key[0], cfg.ik_pos_tol, cfg.ik_rot_tol)
+    ia, ip, ig = 0, 1, 1 + APPROACH_WAYPOINTS
+    residual = {"above": res[ia], "pregrasp": res[ip], "grasp": res[ig], "lift": res[-1]}
+    worst = max(res[ip:], key=lambda r: r[0] / cfg.ik_pos_tol + r[1] / cfg.ik_rot_tol)  # lift included
+    ok = (worst[0] <= cfg.ik_pos_tol and worst[1] <= cfg.ik_rot_tol
+          and res[ia][0] <= ABOVE_POS_TOL and res[ia][1] <= ABOVE_ROT_TOL)
+    stages = {"transit": refs[: ip + 1], "approach": refs[ip: ig + 1], "lift": refs[ig:]}
+    return WaypointPlan(stages, residual, ok)
+
+
+def placement_problem(T_tcp: np.ndarray) -> str:
+    """Why no hand can be sent to the tcp target ``T_tcp`` (world frame) — its palm below the table top, or
+    outside the workspace — or "" (the attempt's ``check`` stage)."""
+    g = DEFAULT_GRIPPER
+    palm = T_tcp[:3, 3] - (g.finger_length + g.finger_thickness / 2) * T_tcp[:3, 2]
+    if palm[2] < 0.0:
+        return f"hand below the table top (palm centre z = {palm[2]:.3f} m)"
+    p = T_tcp[:3, 3]
+    if abs(p[0]) > WORKSPACE_HALF[0] or abs(p[1]) > WORKSPACE_HALF[1] or p[2] > WORKSPACE_HALF[2]:
+        return (f"tcp {np.round(p, 3).tolist()} m outside the workspace |x| <= {WORKSPACE_HALF[0]}, "
+                f"|y| <= {WORKSPACE_HALF[1]}, z <= {WORKSPACE_HALF[2]}")
+    return ""
+
+
+def plan_either_flip(T_tcp: np.ndarray, cfg: SimConfig, planner: Planner) -> tuple[WaypointPlan, bool]:
+    """(plan, flipped): the plan of ``T_tcp``, else — when it fails — of the same parallel-jaw grasp rotated
+    180° about the approach axis, whichever is within tolerance (the unflipped one when neither is)."""
+    first = plan_waypoints(T_tcp, cfg, planner)
+    if first.ok:
+        return first, False
+    T = T_tcp.copy()
+    T[:3, :3] = T[:3, :3] @ FLIP
+    second = plan_waypoints(T, cfg, planner)
+    return (second, True) if second.ok else (first, False)
+
+
+def attempts_can_start(grasps_world: GraspGroup, cfg: SimConfig) -> np.ndarray:
+    """(N,) bool: each grasp (world frame, ``cfg``'s robot) passes the attempt's ``check`` and ``ik`` stages —
+    the same tcp target, placement test and waypoint IK (seeds, tolerances, either jaw flip) that
+    :meth:`Attempt.prepare` runs — so executing it would not end ``unreachable``. Kinematics only: the IK model
+    holds the robot and the table, never the objects, so a policy may ask this of any grasp it considers."""
+    group, _ = grasps_world.clipped_widths(DEFAULT_GRIPPER.max_opening)
+    placed = np.array([not placement_problem(T) for T in group.tcp_poses()], dtype=bool)
+    if cfg.robot == "floating":  # the floating hand's plan is its targets: any placed grasp starts
+        return placed
+    planner = functools.partial(plan_joint_refs, shared_ik())
+    out = np.zeros(len(group), dtype=bool)
+    for i, T_tcp in enumerate(group.tcp_poses()):
+        out[i] = placed[i] and plan_either_flip(T_tcp, cfg, planner)[0].ok
+    return out
+
+
 class Attempt:
     """One grasp execution: moves the hand through the stages and times them (see the module docstring).
 
@@ -221,28 +296,7 @@ class Attempt:
     # ------------------------------------------------------------------ planning
     def plan(self, T_tcp: np.ndarray) -> WaypointPlan:
         """Waypoint references for one tcp target (world frame)."""
-        cfg, drv = self.cfg, self.drv
-        approach = T_tcp[:3, 2]
-        T_pre = T_tcp.copy()
-        T_pre[:3, 3] = T_tcp[:3, 3] - cfg.pregrasp_distance * approach
-        T_above = T_pre.copy()
-        T_above[2, 3] = max(T_pre[2, 3], ABOVE_HEIGHT)
-        T_lift = T_tcp.copy()
-        T_lift[2, 3] += cfg.lift_height
-        # The grasp pose first (robust seeds): when it is out of reach nothing else is solved.
-        key, key_res = drv.plan([T_tcp], None, cfg.ik_pos_tol, cfg.ik_rot_tol)
-        if not (key_res[0][0] <= cfg.ik_pos_tol and key_res[0][1] <= cfg.ik_rot_tol):
-            zero = (float("nan"), float("nan"))
-            return WaypointPlan(None, {"above": zero, "pregrasp": zero, "grasp": key_res[0], "lift": zero}, False)
-        targets = [T_above, T_pre] + _line(T_pre, T_tcp, APPROACH_WAYPOINTS) + _line(T_tcp, T_lift, LIFT_WAYPOINTS)
-        refs, res = drv.plan(targets, key[0], cfg.ik_pos_tol, cfg.ik_rot_tol)
-        ia, ip, ig = 0, 1, 1 + APPROACH_WAYPOINTS
-        residual = {"above": res[ia], "pregrasp": res[ip], "grasp": res[ig], "lift": res[-1]}
-        worst = max(res[ip:], key=lambda r: r[0] / cfg.ik_pos_tol + r[1] / cfg.ik_rot_tol)  # lift included
-        ok = (worst[0] <= cfg.ik_pos_tol and worst[1] <= cfg.ik_rot_tol
-              and res[ia][0] <= ABOVE_POS_TOL and res[ia][1] <= ABOVE_ROT_TOL)
-        stages = {"transit": refs[: ip + 1], "approach": refs[ip: ig + 1], "lift": refs[ig:]}
-        return WaypointPlan(stages, residual, ok)
+        return plan_waypoints(T_tcp, self.cfg, self.drv.plan)
 
     def prepare(self, grasp: npt.ArrayLike, T_world_cam: npt.ArrayLike) -> PreparedGrasp | AttemptResult:
         """Stages ``check`` and ``ik``: the grasp ready to execute, or the final result when it cannot be.
@@ -260,26 +314,12 @@ class Attempt:
         T_tcp = T_wc @ group.tcp_poses()[0]
         unplanned = PreparedGrasp(float(group.widths[0]), bool(clipped[0]), T_wc @ group.poses[0], False,
                                   WaypointPlan(None, {}, False))
-        palm = T_tcp[:3, 3] - (g.finger_length + g.finger_thickness / 2) * T_tcp[:3, 2]
         self.timings["check"] = time.perf_counter() - t_start
-        if palm[2] < 0.0:
-            return self.result(Verdict(Outcome.UNREACHABLE, f"hand below the table top (palm centre z = "
-                                       f"{palm[2]:.3f} m)"), unplanned)
-        p = T_tcp[:3, 3]
-        if abs(p[0]) > WORKSPACE_HALF[0] or abs(p[1]) > WORKSPACE_HALF[1] or p[2] > WORKSPACE_HALF[2]:
-            return self.result(Verdict(Outcome.UNREACHABLE, f"tcp {np.round(p, 3).tolist()} m outside the workspace "
-                                       f"|x| <= {WORKSPACE_HALF[0]}, |y| <= {WORKSPACE_HALF[1]}, "
-                                       f"z <= {WORKSPACE_HALF[2]}"), unplanned)
-        best: PreparedGrasp | None = None
-        for flipped in (False, True):  # IK, trying the 180°-flipped grasp when needed
-            T = T_tcp.copy()
-            if flipped:
-                T[:3, :3] = T[:3, :3] @ FLIP
-            plan = self.timed("ik", self.plan, T)
-            if best is None or plan.ok:
-                best = dataclasses.replace(unplanned, flipped=flipped, plan=plan)
-            if plan.ok:
-                break
+        problem = placement_problem(T_tcp)
+        if problem:
+            return self.result(Verdict(Outcome.UNREACHABLE, problem), unplanned)
+        plan, flipped = self.timed("ik", plan_either_flip, T_tcp, self.cfg, self.drv.plan)
+        best = dataclasses.replace(unplanned, flipped=flipped, plan=plan)
         if not best.plan.ok:
             cfg = self.cfg
             tol = {k: (cfg.ik_pos_tol, cfg.ik_rot_tol) for k in best.plan.residual}

@@ -20,6 +20,7 @@ from graspfom.meshes import PredictedMesh
 from graspfom.observation import camera_pose, labelled_scene_points, voxel_first
 from graspfom.policy import PolicyOutput
 from sim import SimConfig, Simulator
+from sim.execute import attempts_can_start
 
 #: Gripper axes in world: approach straight down, closing along world x.
 R_DOWN = np.stack([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]], axis=1)
@@ -30,7 +31,7 @@ R_SIDE = np.stack([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], axis=1)
 FLOATING = SimConfig(robot="floating")
 #: The default filter with the widths left as proposed (``widen`` off), for tests of the other stages that
 #: compare whole rows.
-AS_PROPOSED = ApproachFilterConfig(widen=0.0)
+AS_PROPOSED = ApproachFilterConfig(widen=0.0, plan_checks=0)
 
 
 class Fixed:
@@ -161,6 +162,26 @@ def test_clearance_drops_fingertips_that_would_land_just_above_a_surface(cracker
     assert len(grown.grasps) == 0 and "1 collide with the observed scene" in grown.reasons[0]
 
 
+def test_the_start_check_agrees_with_the_attempts_own_ik(scene):
+    # attempts_can_start is what the filter asks; Simulator.precheck is what executing the grasp would do first.
+    obs, c, top = scene
+    sim = Simulator([], [], SimConfig())
+    try:
+        rng = np.random.default_rng(3)
+        tilt, az = np.deg2rad(rng.uniform(0, 85, 24)), rng.uniform(0, 2 * np.pi, 24)
+        a = np.stack([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), -np.cos(tilt)], axis=1)
+        R = np.stack([look_rotation(ai, [0.0, 0.0, 1.0]) for ai in a])
+        centres = np.column_stack([rng.uniform(-0.25, 0.25, 24), rng.uniform(-0.25, 0.25, 24), rng.uniform(0.0, 0.2, 24)])
+        world = GraspGroup.from_poses(R, centres, np.full(24, 0.05), depths=np.full(24, 0.02))
+        ok = attempts_can_start(world, SimConfig())
+        expected = np.array([sim.precheck(world.array[i], np.eye(4)) is None for i in range(len(world))])
+        np.testing.assert_array_equal(ok, expected)
+        assert 0 < ok.sum() < len(ok)  # both kinds are in the sample
+        assert attempts_can_start(world, SimConfig(robot="floating")).sum() >= ok.sum()
+    finally:
+        sim.close()
+
+
 def test_reach_ranks_an_unreachable_high_score_grasp_below_a_reachable_one(scene):
     obs, c, top = scene
     sim = Simulator([], [], SimConfig())
@@ -179,6 +200,9 @@ def test_reach_ranks_an_unreachable_high_score_grasp_below_a_reachable_one(scene
         assert out.grasps.scores[0] > 0.45 and out.grasps.scores[1] < 0.3  # score × P(reach)
         raw = ApproachFilter(Fixed(grasps), dataclasses.replace(AS_PROPOSED, reach_weight=0.0))(obs)
         np.testing.assert_allclose(raw.grasps.array, grasps.array)  # unweighted: the policy's order
+        started = ApproachFilter(Fixed(grasps), dataclasses.replace(AS_PROPOSED, reach_weight=0.0,
+                                                                    plan_checks=8))(obs)
+        np.testing.assert_allclose(started.grasps.array, grasps.array[1:])  # the grasp the IK cannot plan is dropped
         floating = ApproachFilter(Fixed(grasps), AS_PROPOSED, FLOATING)(obs)
         np.testing.assert_allclose(floating.grasps.array, grasps.array)  # the floating hand reaches everything
     finally:

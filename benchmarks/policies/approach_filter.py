@@ -30,6 +30,11 @@ The wrapper, in order:
    with ``widen`` > 0 (2 cm by default) it is then opened wider the same way, in 5 mm steps, widest first.
 4. **repeats**: a grasp like one sent before, on a scene that has not changed around it (that attempt lifted
    and moved nothing), goes last (:mod:`benchmarks.policies.repeats`).
+5. **start**: the grasps are taken best first and each one the arm cannot start is dropped, until one can
+   (at most ``plan_checks``): the attempt's own placement test and waypoint IK —
+   :func:`sim.execute.attempts_can_start`, kinematics only (the IK model holds the robot and the table),
+   the same solves with the same seeds the attempt would run — so the executed grasp never ends
+   ``unreachable``. What step 1's reach model only estimates, this decides for the grasp that is sent.
 
 The survivors keep their order (but for step 4). When none survives, the output holds no grasp and ``reasons[0]`` says
 how many each test dropped (the env then makes no attempt, as for a policy that proposes nothing).
@@ -61,6 +66,7 @@ from graspfom.observation import camera_pose, labelled_scene_points, voxel_first
 from graspfom.policy import Policy, PolicyOutput
 from graspfom.validation import check_int, check_number
 from sim import SimConfig
+from sim.execute import attempts_can_start
 
 #: The policy override that switches the filter, and the prefix of the overrides of its config fields.
 SWITCH = "approach_filter"
@@ -73,6 +79,8 @@ DEEPEN_STEP = 0.01
 WIDEN_STEP = 0.005
 #: What :meth:`ApproachFilter.blocked` counts, in the order the no-grasp reason lists them.
 BLOCK_REASONS = ("collide with the observed scene", "collide with the predicted meshes", "would close on two objects")
+#: How step 5's drops are counted in the no-grasp reason.
+CANNOT_START = "the arm cannot start"
 
 
 #: The old fixed reach limit: the largest angle between an approach and world −z [deg] that the arm beside the
@@ -125,6 +133,7 @@ class ApproachFilterConfig:
     repeat_distance, repeat_angle_deg: step 4, a grasp this close [m] and this aligned [deg] to one sent
         before on a scene that has not changed around it goes last (:mod:`benchmarks.policies.repeats`;
         ``repeat_distance=0`` turns it off).
+    plan_checks: step 5, at most this many leading grasps that the arm cannot start are dropped (0: off).
     """
 
     reach_weight: float = 1.0
@@ -145,10 +154,12 @@ class ApproachFilterConfig:
     stride: int = 2
     repeat_distance: float = 0.02
     repeat_angle_deg: float = 30.0
+    plan_checks: int = 8
 
     def __post_init__(self) -> None:
         for name in ("candidates", "max_grasps", "min_points", "mesh_min_points", "stride"):
             check_int("ApproachFilterConfig", name, getattr(self, name), minimum=1)
+        check_int("ApproachFilterConfig", "plan_checks", self.plan_checks, minimum=0)
         if self.max_tilt_deg is not None:
             check_number("ApproachFilterConfig", "max_tilt_deg", self.max_tilt_deg, 0.0, 180.0, high_inclusive=True)
         check_number("ApproachFilterConfig", "voxel", self.voxel, 0.0, 0.05, high_inclusive=True)
@@ -282,6 +293,19 @@ class ApproachFilter:
         kept = np.concatenate(free)[: cfg.max_grasps] if free else np.zeros(0, dtype=np.int64)
         return kept, dropped
 
+    def startable(self, grasps: GraspGroup, T_world_cam: np.ndarray) -> tuple[GraspGroup, int]:
+        """Step 5: ``grasps`` (camera frame, best first) without the leading ones the arm cannot start — up to
+        ``plan_checks`` of them, tested in order until one passes (:func:`sim.execute.attempts_can_start`) — and
+        how many were dropped."""
+        n = min(self.config.plan_checks, len(grasps))
+        if n == 0:
+            return grasps, 0
+        world = grasps.transformed(T_world_cam)
+        for i in range(n):
+            if attempts_can_start(world[i:i + 1], self.sim_config)[0]:
+                return grasps[i:], i
+        return grasps[n:], n
+
     def deepened(self, grasps: GraspGroup, T_world_cam: np.ndarray, cloud: Obstacles, mesh_points: Obstacles,
                  objects: Sequence[Obstacles] = ()) -> GraspGroup:
         """Step 3's ``deepen``: each grasp at the deepest depth (its own + 1 cm steps up to ``deepen``, at most
@@ -344,9 +368,12 @@ class ApproachFilter:
                 survivors = self.deepened(survivors, T_world_cam, cloud, mesh_points, objects)
             if cfg.widen > 0:
                 survivors = self.widened(survivors, T_world_cam, cloud, mesh_points, objects)
-            grasps, _ = self.repeats.rerank(obs, survivors)
-            timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
-            return replace(out, grasps=grasps, timings=timings)
+            grasps, _ = self.repeats.reorder(obs, survivors)
+            grasps, dropped[CANNOT_START] = self.startable(grasps, T_world_cam)
+            if len(grasps):
+                self.repeats.remember(obs, grasps)
+                timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
+                return replace(out, grasps=grasps, timings=timings)
         timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
         why = ", ".join(f"{n} {what}" for what, n in dropped.items() if n)
         reasons = dict(out.reasons)

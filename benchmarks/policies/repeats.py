@@ -103,6 +103,12 @@ class RepeatMemory:
     def rerank(self, obs: Mapping[str, np.ndarray], grasps: GraspGroup) -> tuple[GraspGroup, int]:
         """``grasps`` (camera frame, best first) with those repeating a remembered failed grasp moved last, and how
         many were moved; then remembers the new top grasp (the one the benchmark executes) and this depth."""
+        grasps, moved = self.reorder(obs, grasps)
+        self.remember(obs, grasps)
+        return grasps, moved
+
+    def reorder(self, obs: Mapping[str, np.ndarray], grasps: GraspGroup) -> tuple[GraspGroup, int]:
+        """:meth:`rerank` without remembering: forgets the grasps whose surroundings changed, moves the repeats last."""
         cfg = self.config
         T_world_cam = camera_pose(obs)
         self._sent = [T for T in self._sent if self._unchanged(obs, T_world_cam, T[:3, 3])]
@@ -120,8 +126,12 @@ class RepeatMemory:
                 scores[repeat] = 0.5 * floor * np.clip(scores[repeat], 0.0, None) / top
                 order = np.concatenate([np.nonzero(~repeat)[0], np.nonzero(repeat)[0]])
                 grasps = grasps.with_scores(scores)[order]
-        if len(grasps) and cfg.distance > 0:
+        return grasps, moved
+
+    def remember(self, obs: Mapping[str, np.ndarray], grasps: GraspGroup) -> None:
+        """Remembers the top of ``grasps`` (the grasp the benchmark executes, camera frame) and this depth image."""
+        T_world_cam = camera_pose(obs)
+        if len(grasps) and self.config.distance > 0:
             self._sent.append(grasps[:1].transformed(T_world_cam).poses[0].copy())
         self._depth = np.array(obs["depth"], dtype=np.float32, copy=True)
         self._T_world_cam = T_world_cam
-        return grasps, moved
