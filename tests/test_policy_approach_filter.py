@@ -389,3 +389,31 @@ def test_widen_opens_to_the_widest_width_that_stays_clear_of_a_neighbour():
     hit, _ = wide.blocked(out[1:].with_widths(out.widths[1:] + 0.005), scene, Obstacles(np.zeros((0, 3))))
     assert hit[0]
     np.testing.assert_allclose(np.delete(out.array, 1, axis=1), np.delete(grasps.array, 1, axis=1))  # only widths
+
+
+def _disc(centre, radius, z, n=200, seed=0):
+    rng = np.random.default_rng(seed)
+    r, a = radius * np.sqrt(rng.uniform(0, 1, n)), rng.uniform(0, 2 * np.pi, n)
+    return np.column_stack([centre[0] + r * np.cos(a), centre[1] + r * np.sin(a), np.full(n, z)])
+
+
+def test_an_object_in_a_bowl_makes_the_bowl_its_carrier_and_the_bowls_grasps_go_last():
+    from benchmarks.policies.approach_filter import carriers, carriers_last
+
+    a = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+    bowl = np.column_stack([0.08 * np.cos(a), 0.08 * np.sin(a), np.full(120, 0.05)])  # its rim, seen from above
+    bowl = np.concatenate([bowl, _disc((0, 0), 0.07, 0.01, seed=1)])
+    fruit = _disc((0.01, 0.0), 0.03, 0.04, seed=2)  # in the bowl
+    beside = _disc((0.2, 0.0), 0.03, 0.03, seed=3)  # on the table next to it
+    np.testing.assert_array_equal(carriers([bowl, fruit, beside]), [True, False, False])
+    np.testing.assert_array_equal(carriers([bowl, beside]), [False, False])
+    # a grasp on the bowl's rim (best) and one on the fruit: the fruit's comes first, scores stay ranked
+    on_rim = GraspGroup.from_poses(R_DOWN[None], [[0.08, 0.0, 0.06]], [0.02], depths=[0.02], scores=[0.9])
+    on_fruit = GraspGroup.from_poses(R_DOWN[None], [[0.01, 0.0, 0.05]], [0.07], depths=[0.03], scores=[0.6])
+    grasps = GraspGroup.concatenate([on_rim, on_fruit])
+    objects = [Obstacles(p) for p in (bowl, fruit, beside)]
+    out = carriers_last(grasps, objects, np.eye(4), 0.01, 0.5)
+    np.testing.assert_allclose(out.translations, grasps.translations[::-1])
+    assert out.scores[0] == 0.6 and 0 < out.scores[1] < 0.6
+    alone = carriers_last(grasps, [Obstacles(bowl), Obstacles(beside)], np.eye(4), 0.01, 0.5)
+    np.testing.assert_allclose(alone.array, grasps.array)  # nothing in the bowl: the order stays

@@ -28,6 +28,11 @@ The wrapper, in order:
    With ``deepen`` > 0 each surviving grasp is then tried deeper, deepest first in 1 cm steps up to ``deepen``
    more (and at most ``max_depth``), and takes the deepest depth at which it passes every test of steps 2–3;
    with ``widen`` > 0 (2 cm by default) it is then opened wider the same way, in 5 mm steps, widest first.
+   With ``carriers_last`` (default) the grasps whose target — the object with most observed points between
+   the open fingers — carries another object go behind the others (order kept, scores scaled below theirs):
+   B carries A when ``carry_fraction`` or more of A's observed points lie, seen from above (world xy),
+   inside the convex hull of B's (:func:`carriers`) — fruit in a bowl, a can in a cup, a screwdriver on a
+   box. Lifting B would lift A with it (a ``multiple`` lift, a failure); A comes out first.
 4. **repeats**: a grasp like one sent before, on a scene that has not changed around it (that attempt lifted
    and moved nothing), goes last (:mod:`benchmarks.policies.repeats`).
 5. **start**: the grasps are taken best first and each one the arm cannot start is dropped, until one can
@@ -54,7 +59,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from benchmarks.policies.repeats import RepeatConfig, RepeatMemory
+from benchmarks.policies.repeats import RepeatConfig, RepeatMemory, demoted
 from graspfom.overrides import apply_overrides, parse_switch
 from graspfom.errors import ConfigError
 from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup
@@ -134,6 +139,9 @@ class ApproachFilterConfig:
         before on a scene that has not changed around it goes last (:mod:`benchmarks.policies.repeats`;
         ``repeat_distance=0`` turns it off).
     plan_checks: step 5, at most this many leading grasps that the arm cannot start are dropped (0: off).
+    carriers_last: step 3's last part: grasps on an object that carries another go behind the others.
+    carry_fraction: the share of an object's observed points inside another's xy hull that makes that one its
+        carrier.
     """
 
     reach_weight: float = 1.0
@@ -155,6 +163,8 @@ class ApproachFilterConfig:
     repeat_distance: float = 0.02
     repeat_angle_deg: float = 30.0
     plan_checks: int = 8
+    carriers_last: bool = True
+    carry_fraction: float = 0.5
 
     def __post_init__(self) -> None:
         for name in ("candidates", "max_grasps", "min_points", "mesh_min_points", "stride"):
@@ -172,7 +182,8 @@ class ApproachFilterConfig:
         check_number("ApproachFilterConfig", "widen", self.widen, 0.0, 0.04, low_inclusive=True, high_inclusive=True)
         check_number("ApproachFilterConfig", "mesh_tolerance", self.mesh_tolerance, 0.0, 0.004, low_inclusive=True,
                      high_inclusive=True)
-        for name in ("meshes", "single_object"):
+        check_number("ApproachFilterConfig", "carry_fraction", self.carry_fraction, 0.0, 1.0, high_inclusive=True)
+        for name in ("meshes", "single_object", "carriers_last"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"ApproachFilterConfig.{name} must be a bool, got {getattr(self, name)!r}")
         RepeatConfig(distance=self.repeat_distance, angle_deg=self.repeat_angle_deg)  # validates both
@@ -353,7 +364,7 @@ class ApproachFilter:
         kept = np.zeros(0, dtype=np.int64)
         if len(ranked):  # the clouds are only needed when some grasp passed the first tests
             cloud, labels = labelled_scene_points(obs, stride=cfg.stride)
-            objects = object_obstacles(cloud, labels, cfg.voxel) if cfg.single_object else []
+            objects = object_obstacles(cloud, labels, cfg.voxel) if cfg.single_object or cfg.carriers_last else []
             cloud = cloud[voxel_first(cloud, cfg.voxel)]
             cloud = cloud[off_table(cloud, T_world_cam)]  # the table is tested exactly (rank)
             meshes = [surface_points(m) for m in out.meshes.values()] if cfg.meshes else []
@@ -368,6 +379,8 @@ class ApproachFilter:
                 survivors = self.deepened(survivors, T_world_cam, cloud, mesh_points, objects)
             if cfg.widen > 0:
                 survivors = self.widened(survivors, T_world_cam, cloud, mesh_points, objects)
+            if cfg.carriers_last:
+                survivors = carriers_last(survivors, objects, T_world_cam, self.open_margin, cfg.carry_fraction)
             grasps, _ = self.repeats.reorder(obs, survivors)
             grasps, dropped[CANNOT_START] = self.startable(grasps, T_world_cam)
             if len(grasps):
@@ -389,6 +402,39 @@ def object_obstacles(points: np.ndarray, labels: np.ndarray, voxel: float) -> li
         pts = points[labels == label]
         out.append(Obstacles(pts[voxel_first(pts, voxel)]))
     return out
+
+
+def carriers(objects: Sequence[np.ndarray], fraction: float = 0.5) -> np.ndarray:
+    """(K,) bool: object k carries another — ``fraction`` or more of that one's points lie inside the convex hull
+    of object k's points in the world xy plane (``objects``: each object's observed points, world frame [m])."""
+    from scipy.spatial import Delaunay, QhullError
+
+    out = np.zeros(len(objects), dtype=bool)
+    for k, pts in enumerate(objects):
+        try:
+            hull = Delaunay(pts[:, :2])
+        except (QhullError, ValueError):  # fewer than 3 points or all on a line: nothing lies inside
+            continue
+        for j, other in enumerate(objects):
+            if j != k and len(other) and np.mean(hull.find_simplex(other[:, :2]) >= 0) >= fraction:
+                out[k] = True
+                break
+    return out
+
+
+def carriers_last(grasps: GraspGroup, objects: Sequence[Obstacles], T_world_cam: np.ndarray, open_margin: float,
+                  fraction: float) -> GraspGroup:
+    """``grasps`` (camera frame, best first) with those whose target (the object with most points between the
+    open fingers) is one of the :func:`carriers` moved behind the others, order kept, their scores scaled below
+    the others' lowest."""
+    if len(grasps) == 0 or len(objects) < 2:
+        return grasps
+    R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    carrying = carriers([o.points @ R.T + t for o in objects], fraction)
+    if not carrying.any():
+        return grasps
+    counts = np.stack([o.counts_in(grasps, [closing_box(grasps, open_margin)]) for o in objects], axis=1)
+    return demoted(grasps, (counts.max(axis=1) > 0) & carrying[np.argmax(counts, axis=1)])
 
 
 def holds_two_objects(objects: Sequence[Obstacles], grasps: GraspGroup, open_margin: float, min_points: int

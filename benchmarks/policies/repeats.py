@@ -55,6 +55,20 @@ class RepeatConfig:
         check_number("RepeatConfig", "changed_fraction", self.changed_fraction, 0.0, 1.0)
 
 
+def demoted(grasps: GraspGroup, last: np.ndarray) -> GraspGroup:
+    """``grasps`` (best first) with the rows where ``last`` is set moved behind the others, each group in its
+    order, their scores scaled below the others' lowest (so the rows stay ranked by score); unchanged when
+    ``last`` is all or nothing."""
+    if not last.any() or last.all():
+        return grasps
+    scores = grasps.scores.copy()
+    floor = scores[~last].min()
+    top = max(float(scores[last].max()), 1e-12)
+    scores[last] = 0.5 * floor * np.clip(scores[last], 0.0, None) / top
+    order = np.concatenate([np.nonzero(~last)[0], np.nonzero(last)[0]])
+    return grasps.with_scores(scores)[order]
+
+
 def near_grasps(grasps: GraspGroup, T_ref: np.ndarray, radius: float, angle: float) -> np.ndarray:
     """(N,) bool: grasp pose within ``radius`` [m] and ``angle`` [rad] of ``T_ref`` (4, 4), either finger order
     (the jaw flipped by π about the approach is the same parallel-jaw grasp). Shared with the oracle's ban of
@@ -119,13 +133,7 @@ class RepeatMemory:
             for T in self._sent:
                 repeat |= near_grasps(world, T, cfg.distance, np.deg2rad(cfg.angle_deg))
             moved = int(repeat.sum())
-            if moved and moved < len(grasps):  # scores too, below every other grasp (order kept among them)
-                scores = grasps.scores.copy()
-                floor = scores[~repeat].min()
-                top = max(float(scores[repeat].max()), 1e-12)
-                scores[repeat] = 0.5 * floor * np.clip(scores[repeat], 0.0, None) / top
-                order = np.concatenate([np.nonzero(~repeat)[0], np.nonzero(repeat)[0]])
-                grasps = grasps.with_scores(scores)[order]
+            grasps = demoted(grasps, repeat)
         return grasps, moved
 
     def remember(self, obs: Mapping[str, np.ndarray], grasps: GraspGroup) -> None:
