@@ -28,7 +28,7 @@ The wrapper, in order:
    With ``deepen`` > 0 each surviving grasp is then tried deeper, deepest first in 1 cm steps up to ``deepen``
    more (and at most ``max_depth``), and takes the deepest depth at which it passes every test of steps 2–3;
    with ``widen`` > 0 (2 cm by default) it is then opened wider the same way, in 5 mm steps, widest first.
-   With ``carriers_last`` (default) the grasps whose target — the object with most observed points between
+   With ``carriers_last`` (off by default: measured, no gain) the grasps whose target — the object with most observed points between
    the open fingers — carries another object go behind the others (order kept, scores scaled below theirs):
    B carries A when ``carry_fraction`` or more of A's observed points lie, seen from above (world xy),
    inside the convex hull of B's (:func:`carriers`) — fruit in a bowl, a can in a cup, a screwdriver on a
@@ -139,7 +139,10 @@ class ApproachFilterConfig:
         before on a scene that has not changed around it goes last (:mod:`benchmarks.policies.repeats`;
         ``repeat_distance=0`` turns it off).
     plan_checks: step 5, at most this many leading grasps that the arm cannot start are dropped (0: off).
-    carriers_last: step 3's last part: grasps on an object that carries another go behind the others.
+    carriers_last: step 3's last part: grasps on an object that carries another go behind the others. On 200
+        paired Clutter-v0 episodes (with ``plan_checks``): GraspFoM's `multiple` lifts 35 → 28, but the grasps
+        taken instead failed otherwise (`collision` 58 → 61, `empty` 37 → 40, `slipped` 24 → 28): GSR 82.9 →
+        82.5 %, cleared −0.0 points [−2.7, +2.5]; off by default.
     carry_fraction: the share of an object's observed points inside another's xy hull that makes that one its
         carrier.
     """
@@ -163,7 +166,7 @@ class ApproachFilterConfig:
     repeat_distance: float = 0.02
     repeat_angle_deg: float = 30.0
     plan_checks: int = 8
-    carriers_last: bool = True
+    carriers_last: bool = False
     carry_fraction: float = 0.5
 
     def __post_init__(self) -> None:
