@@ -31,6 +31,10 @@ TABLE_SOLREF = (0.02, 1.0)
 WALL_THICKNESS = 0.01
 #: Largest offscreen framebuffer (render_view and 1280×720 cameras fit).
 MAX_OFFSCREEN = (1280, 960)
+#: MuJoCo's arena per MjData [bytes] (``<size memory>``). Its size-based default (~13–16 MiB for a 5-object pile)
+#: overflowed in a lift with 329 contacts (noslip's dense constraint matrix, nefc² doubles: 1319 rows ≈ 14 MB)
+#: and aborted the episode; 128 MiB holds ~4000 rows. Untouched pages cost no memory.
+SCENE_MEMORY = 128 << 20
 
 
 def object_body(slot: int) -> str:
@@ -40,6 +44,7 @@ def object_body(slot: int) -> str:
 
 def _options(spec: mujoco.MjSpec, config: SimConfig) -> None:
     spec.modelname = "graspfom_scene"
+    spec.memory = SCENE_MEMORY
     spec.compiler.degree = False
     opt = spec.option
     opt.timestep = config.timestep

@@ -390,7 +390,8 @@ class Simulator:
         optional shake; classifies the outcome; parks the robot. Stages in :mod:`sim.execute`.
 
         ``record``: return the third-person frames of the motion in ``AttemptResult.frames``. A physics
-        blow-up restores the state from before the attempt (outcome ``invalid``, reason ``physics``).
+        blow-up, or a step MuJoCo aborts (``mujoco.FatalError``), restores the state from before the attempt
+        (outcome ``invalid``, reason ``physics unstable: ...``).
 
         Raises ``ValueError`` (naming the field) for a NaN/inf entry or a wrong shape of either input.
         """
@@ -403,13 +404,20 @@ class Simulator:
         judge = OutcomeJudge.at_rest(self.data, self.index, self.active_slots(), self.driver,
                                      self.config.success_height)
         self._held = None  # a previous success never removed: it is dropped behind the base
-        verdict = attempt.move_in(ready)
-        if verdict is None and attempt.physics_ok():
-            self.set_noslip(True)
-            try:
-                verdict = attempt.grip_and_lift(ready, judge)
-            finally:
-                self.set_noslip(False)
+        try:
+            verdict = attempt.move_in(ready)
+            if verdict is None and attempt.physics_ok():
+                self.set_noslip(True)
+                try:
+                    verdict = attempt.grip_and_lift(ready, judge)
+                finally:
+                    self.set_noslip(False)
+        except mujoco.FatalError as err:  # a step that could not finish (e.g. MuJoCo's arena overflowed)
+            mujoco.mj_resetData(self.model, self.data)  # frees the stack frames the aborted step left marked
+            self.restore(snap)
+            first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+            return attempt.result(Verdict(Outcome.INVALID, f"physics unstable: MuJoCo error: {first}",
+                                          details={"warnings": 0.0}), ready)
         if verdict is None or not attempt.physics_ok():
             problem = attempt.monitor.problem()
             self.restore(snap)

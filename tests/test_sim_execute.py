@@ -221,6 +221,30 @@ def test_physics_blow_up_is_invalid_and_state_restored():
     assert sim.execute(row, sim.config.camera.T_world_cam).outcome is Outcome.SUCCESS
 
 
+def test_a_step_mujoco_aborts_is_invalid_and_state_restored(monkeypatch):
+    """A MuJoCo fatal error inside an attempt (its arena overflowing, as a 329-contact lift once did with the
+    size-based default) ends that attempt as ``invalid`` with the state restored, not the episode."""
+    import sim.scene
+
+    hits = 0
+    for kb in (46, 48, 50, 52):  # enough to settle the box; too little for the hand's noslip solve
+        monkeypatch.setattr(sim.scene, "SCENE_MEMORY", kb << 10)
+        s = make_sim(BOX, "panda")
+        assert s.model.narena == kb << 10
+        row = top_grasp(s, 0, 0.05)
+        before = s.snapshot()
+        r = s.execute(row, s.config.camera.T_world_cam)
+        if "MuJoCo error: mj_stackAlloc" not in r.reason:
+            continue
+        hits += 1
+        assert r.outcome is Outcome.INVALID and r.reason.startswith("physics unstable: "), r.reason
+        np.testing.assert_array_equal(s.snapshot().state, before.state)
+        assert s.execute(row, s.config.camera.T_world_cam).outcome is Outcome.INVALID  # and the sim goes on
+    assert hits, "no arena size between 46 and 52 KiB overflowed inside the attempt"
+    monkeypatch.undo()
+    assert make_sim(BOX, "panda").model.narena == sim.scene.SCENE_MEMORY == 128 << 20
+
+
 def test_record_returns_frames():
     sim = make_sim(BOX, "floating", hold_time=0.2)
     r = sim.execute(top_grasp(sim, 0, 0.05), sim.config.camera.T_world_cam, record=True)
