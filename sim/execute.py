@@ -213,14 +213,12 @@ def attempts_can_start(grasps_world: GraspGroup, cfg: SimConfig) -> np.ndarray:
     :meth:`Attempt.prepare` runs — so executing it would not end ``unreachable``. Kinematics only: the IK model
     holds the robot and the table, never the objects, so a policy may ask this of any grasp it considers."""
     group, _ = grasps_world.clipped_widths(DEFAULT_GRIPPER.max_opening)
-    placed = np.array([not placement_problem(T) for T in group.tcp_poses()], dtype=bool)
+    targets = group.tcp_poses()
+    placed = np.array([not placement_problem(T) for T in targets], dtype=bool)
     if cfg.robot == "floating":  # the floating hand's plan is its targets: any placed grasp starts
         return placed
     planner = functools.partial(plan_joint_refs, shared_ik())
-    out = np.zeros(len(group), dtype=bool)
-    for i, T_tcp in enumerate(group.tcp_poses()):
-        out[i] = placed[i] and plan_either_flip(T_tcp, cfg, planner)[0].ok
-    return out
+    return np.array([ok and plan_either_flip(T, cfg, planner)[0].ok for ok, T in zip(placed, targets)], dtype=bool)
 
 
 class Attempt:

@@ -404,6 +404,7 @@ class Simulator:
         judge = OutcomeJudge.at_rest(self.data, self.index, self.active_slots(), self.driver,
                                      self.config.success_height)
         self._held = None  # a previous success never removed: it is dropped behind the base
+        verdict, aborted = None, ""
         try:
             verdict = attempt.move_in(ready)
             if verdict is None and attempt.physics_ok():
@@ -414,15 +415,14 @@ class Simulator:
                     self.set_noslip(False)
         except mujoco.FatalError as err:  # a step that could not finish (e.g. MuJoCo's arena overflowed)
             mujoco.mj_resetData(self.model, self.data)  # frees the stack frames the aborted step left marked
+            message = str(err).strip()
+            aborted = f"MuJoCo error: {message.splitlines()[0] if message else type(err).__name__}"
+        if aborted or verdict is None or not attempt.physics_ok():
+            problem = aborted or attempt.monitor.problem()
             self.restore(snap)
-            first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
-            return attempt.result(Verdict(Outcome.INVALID, f"physics unstable: MuJoCo error: {first}",
-                                          details={"warnings": 0.0}), ready)
-        if verdict is None or not attempt.physics_ok():
-            problem = attempt.monitor.problem()
-            self.restore(snap)
+            warnings = 0.0 if aborted else float(attempt.monitor.new_warnings())  # reset data counts from zero
             return attempt.result(Verdict(Outcome.INVALID, f"physics unstable: {problem}" if problem else "physics",
-                                          details={"warnings": float(attempt.monitor.new_warnings())}), ready)
+                                          details={"warnings": warnings}), ready)
         attempt.timed("park", self.park, verdict.held_slot)
         return attempt.result(verdict, ready)
 

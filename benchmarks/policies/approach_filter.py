@@ -436,7 +436,7 @@ def carriers_last(grasps: GraspGroup, objects: Sequence[Obstacles], T_world_cam:
     carrying = carriers([o.points @ R.T + t for o in objects], fraction)
     if not carrying.any():
         return grasps
-    counts = np.stack([o.counts_in(grasps, [closing_box(grasps, open_margin)]) for o in objects], axis=1)
+    counts = closing_counts(objects, grasps, open_margin)
     return demoted(grasps, (counts.max(axis=1) > 0) & carrying[np.argmax(counts, axis=1)])
 
 
@@ -446,9 +446,15 @@ def holds_two_objects(objects: Sequence[Obstacles], grasps: GraspGroup, open_mar
     most points in it (``objects``: one point set per object, the grasps' frame)."""
     if len(grasps) == 0 or len(objects) < 2:
         return np.zeros(len(grasps), dtype=bool)
-    box = [closing_box(grasps, open_margin)]
-    counts = np.stack([o.counts_in(grasps, box) for o in objects], axis=1)  # (N, objects)
+    counts = closing_counts(objects, grasps, open_margin)
     return counts.sum(axis=1) - counts.max(axis=1) >= max(int(min_points), 1)
+
+
+def closing_counts(objects: Sequence[Obstacles], grasps: GraspGroup, open_margin: float) -> np.ndarray:
+    """(N, K) points of each of the K ``objects`` (the grasps' frame) between each grasp's open fingers
+    (:func:`graspfom.grasp.approach_check.closing_box`); the column of a row's maximum is that grasp's target."""
+    box = [closing_box(grasps, open_margin)]
+    return np.stack([o.counts_in(grasps, box) for o in objects], axis=1)
 
 
 def split_filter_overrides(overrides: Mapping[str, str | bool]

@@ -149,8 +149,8 @@ def check_protocol(p: Protocol) -> None:
         hint = version_hint()
         raise ConfigError(f"protocol {p.name}: the {' and the '.join(changed)} changed since it was defined, so "
                           f"its results would not be comparable; "
-                          + (f"{hint}" if hint else "define a new version of it (benchmarks/run/protocols.py) "
-                             "instead of running this one"))
+                          + (hint or "define a new version of it (benchmarks/run/protocols.py) instead of running "
+                             "this one"))
 
 
 def describe(p: Protocol) -> str:
