@@ -175,16 +175,16 @@ def test_coarse_to_fine_meshes_match_the_dense_grid():
 
     radii = torch.tensor([0.5, 0.3])  # two objects: balls (logits > 0 inside) of different sizes, one batch
 
-    def logits(q):  # (B, Q, 3) → (B, Q), smooth at the coarse spacing
-        return 8.0 * (radii[:, None] - q.norm(dim=-1))
+    def logits(q, rows):  # (n, Q, 3) of the objects `rows` → (n, Q), smooth at the coarse spacing
+        return 8.0 * (radii[rows, None] - q.norm(dim=-1))
 
     shifts, R = [np.zeros(3), np.array([0.1, 0.0, 0.5])], [np.eye(3), np.eye(3)]
     fast = extract_meshes(logits, [0.2, 0.1], shifts, R, resolution=32, coarse=3, margin=2.0)
     for i, mesh in enumerate(fast):
-        dense = extract_mesh(lambda q, i=i: logits(q.expand(2, -1, -1))[i : i + 1], [0.2, 0.1][i], shifts[i], R[i], 32)
+        dense = extract_mesh(lambda q, i=i: logits(q, slice(i, i + 1)), [0.2, 0.1][i], shifts[i], R[i], 32)
         np.testing.assert_array_equal(mesh.faces, dense.faces)
         np.testing.assert_allclose(mesh.vertices, dense.vertices, atol=1e-9)
-    empty = extract_meshes(lambda q: torch.full(q.shape[:2], -1.0), [0.2], [np.zeros(3)], [np.eye(3)], resolution=16)
+    empty = extract_meshes(lambda q, rows: torch.full(q.shape[:2], -1.0), [0.2], [np.zeros(3)], [np.eye(3)], resolution=16)
     assert empty[0].is_empty
 
 

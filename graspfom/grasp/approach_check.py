@@ -17,7 +17,6 @@ on each side: the distance the hand must keep from everything on its way in.
 
 from __future__ import annotations
 
-import itertools
 from typing import Iterator
 
 import numpy as np
@@ -78,42 +77,37 @@ class Obstacles:
         return len(self.points)
 
     def counts(self, grasps: GraspGroup, open_margin: float, pregrasp: float,
-               gripper: GripperGeometry = DEFAULT_GRIPPER, clearance: float = 0.0, chunk: int = 64) -> np.ndarray:
+               gripper: GripperGeometry = DEFAULT_GRIPPER, clearance: float = 0.0) -> np.ndarray:
         """(N,) number of points strictly inside a box of :func:`swept_boxes` of each grasp.
 
         Only the points within the bounding sphere of each grasp's swept hand (a KD-tree query) are moved
-        into its frame, ``chunk`` grasps at a time; grasps that share their origin (the candidates of one
-        label point) share one query.
+        into its frame; grasps that share their origin (the candidates of one label point) share one query.
         """
-        boxes = list(swept_boxes(grasps, open_margin, pregrasp, gripper, clearance))
-        return self.counts_in(grasps, boxes, chunk)
+        return self.counts_in(grasps, list(swept_boxes(grasps, open_margin, pregrasp, gripper, clearance)))
 
-    def counts_in(self, grasps: GraspGroup, boxes: list[tuple[np.ndarray, np.ndarray]], chunk: int = 64
-                  ) -> np.ndarray:
+    def counts_in(self, grasps: GraspGroup, boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
         """(N,) number of points strictly inside any of ``boxes`` (``(lo, hi)`` (N, 3) corners in each grasp's
         frame, as :func:`swept_boxes` and :func:`closing_box` give them)."""
         n = len(grasps)
         out = np.zeros(n, dtype=np.int64)
         if n == 0 or self.tree is None:
             return out
-        _, first, inverse = np.unique(grasps.translations, axis=0, return_index=True, return_inverse=True)
-        if len(first) * 2 <= n:
+        t, R = grasps.translations, grasps.rotations
+        order = np.lexsort(t.T[::-1])
+        distinct = np.r_[True, np.any(np.diff(t[order], axis=0) != 0, axis=1)]
+        if np.count_nonzero(distinct) * 2 <= n:  # many grasps per origin: one product per origin
+            _, first, inverse = np.unique(t, axis=0, return_index=True, return_inverse=True)
             return self._counts_by_origin(grasps, first, inverse.reshape(-1), boxes)
-        for s in range(0, n, chunk):
-            g = grasps[s : s + chunk]
-            part = [(lo[s : s + chunk], hi[s : s + chunk]) for lo, hi in boxes]
-            centres, radii = _bounds(g, part)
-            near = self.tree.query_ball_point(centres, radii, return_sorted=False)
-            sizes = np.fromiter(map(len, near), dtype=np.int64, count=len(g))
-            if sizes.sum() == 0:
-                continue
-            idx = np.fromiter(itertools.chain.from_iterable(near), dtype=np.int64, count=int(sizes.sum()))
-            owner = np.repeat(np.arange(len(g)), sizes)
-            local = np.einsum("mi,mij->mj", self.points[idx] - g.translations[owner], g.rotations[owner])
-            inside = np.zeros(len(idx), dtype=bool)
-            for b_lo, b_hi in part:
-                inside |= np.all((local > b_lo[owner]) & (local < b_hi[owner]), axis=1)
-            out[s : s + len(g)] = np.bincount(owner[inside], minlength=len(g))
+        lo = np.stack([b[0] for b in boxes], axis=1)  # (N, boxes, 3)
+        hi = np.stack([b[1] for b in boxes], axis=1)
+        outer_lo, outer_hi = lo.min(axis=1), hi.max(axis=1)  # (N, 3) the boxes' bounding box
+        centres, radii = _bounds(grasps, boxes)
+        for i, near in enumerate(self.tree.query_ball_point(centres, radii, return_sorted=False)):
+            if near:
+                local = (self.points[near] - t[i]) @ R[i]  # (n, 3) in grasp i's frame
+                local = local[((local > outer_lo[i]) & (local < outer_hi[i])).all(axis=1)]
+                inside = ((local > lo[i, :, None]) & (local < hi[i, :, None])).all(axis=2).any(axis=0)
+                out[i] = np.count_nonzero(inside)
         return out
 
     def _counts_by_origin(self, grasps: GraspGroup, first: np.ndarray, inverse: np.ndarray,
@@ -149,7 +143,7 @@ def _bounds(grasps: GraspGroup, boxes: list[tuple[np.ndarray, np.ndarray]]) -> t
 
 
 def approach_collides(points: npt.ArrayLike | Obstacles, grasps: GraspGroup, open_margin: float, pregrasp: float,
-                      gripper: GripperGeometry = DEFAULT_GRIPPER, min_points: int = 1, chunk: int = 64,
+                      gripper: GripperGeometry = DEFAULT_GRIPPER, min_points: int = 1,
                       clearance: float = 0.0) -> np.ndarray:
     """(N,) bool: at least ``min_points`` of ``points`` (same frame as ``grasps``; an array or prebuilt
     :class:`Obstacles`) lie in the volume the hand covers on its approach (strictly inside a box of
@@ -158,7 +152,7 @@ def approach_collides(points: npt.ArrayLike | Obstacles, grasps: GraspGroup, ope
     The fingers are open to min(width + ``open_margin``, max_opening).
     """
     obstacles = points if isinstance(points, Obstacles) else Obstacles(points)
-    counts = obstacles.counts(grasps, open_margin, pregrasp, gripper, clearance, chunk)
+    counts = obstacles.counts(grasps, open_margin, pregrasp, gripper, clearance)
     return counts >= max(int(min_points), 1)
 
 

@@ -115,6 +115,34 @@ def centred_widths(local: np.ndarray, depth: np.ndarray, gripper: GripperGeometr
     return np.minimum(width, gripper.max_opening), offset, found & (width <= gripper.max_opening)
 
 
+def centred_widths_by_seed(points: np.ndarray, R: np.ndarray, t: np.ndarray, depth: np.ndarray, k: int,
+                           gripper: GripperGeometry, margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`centred_widths` of the (P, 3) camera-frame ``points`` in H = S·k hands whose origins come in runs
+    of ``k`` equal rows of ``t`` (the hypotheses of one seed point), without the (H, P, 3) array: each seed
+    moves only the points within reach of its closing region (a KD-tree ball) into its k frames, in one
+    product. Same widths, offsets and fits as :func:`centred_widths` of ``hand_frame_points(points, R, t)``."""
+    h = len(t)
+    lo, hi = np.full(h, np.inf), np.full(h, -np.inf)
+    if h and len(points):
+        reach_x = max(gripper.depth_base, float(depth.max()))
+        radius = float(np.sqrt(reach_x**2 + gripper.max_opening**2 + (gripper.finger_height / 2) ** 2))
+        tree = cKDTree(points)
+        for s, near in enumerate(tree.query_ball_point(t[::k], r=radius * (1 + 1e-9), return_sorted=False)):
+            if not near:
+                continue
+            rows = slice(s * k, (s + 1) * k)
+            local = (points[near] - t[s * k]) @ R[rows].transpose(1, 0, 2).reshape(3, -1)  # (n, k·3)
+            x, y, z = local[:, 0::3], local[:, 1::3], local[:, 2::3]  # (n, k) each
+            between = ((x >= -gripper.depth_base) & (x <= depth[rows]) & (np.abs(z) <= gripper.finger_height / 2)
+                       & (np.abs(y) <= gripper.max_opening))
+            lo[rows] = np.min(y, axis=0, initial=np.inf, where=between)
+            hi[rows] = np.max(y, axis=0, initial=-np.inf, where=between)
+    found = np.isfinite(lo)
+    hi, lo = np.where(found, hi, 0.0), np.where(found, lo, 0.0)
+    width = np.where(found, hi - lo + 2.0 * margin, 0.0)
+    return np.minimum(width, gripper.max_opening), (hi + lo) / 2, found & (width <= gripper.max_opening)
+
+
 def hand_collisions(local: np.ndarray, width: np.ndarray, depth: np.ndarray, gripper: GripperGeometry) -> np.ndarray:
     """(H,) number of observed points inside the two finger boxes or the palm box."""
     x, y, z = local[..., 0], local[..., 1], local[..., 2]
@@ -253,7 +281,7 @@ class GraspFoMPredictor:
         if with_mesh or cfg.width_mode == "completed":  # one feature grid and two batched queries for all objects
             features = self.model.h_surf.feature_grid(enc.latent_updated)
             preps = [p for _, p in prepared]
-            meshes = list(extract_meshes(lambda q: self.model.h_surf.query(features, q), [p.scale for p in preps],
+            meshes = list(extract_meshes(lambda q, rows: self.model.h_surf.query(features[rows], q), [p.scale for p in preps],
                                          [p.shift for p in preps], [p.R_cam_lat for p in preps],
                                          cfg.mesh_resolution, cfg.mesh_coarse, cfg.mesh_refine_margin))
         t_mesh = time.perf_counter() - t1
@@ -305,13 +333,12 @@ class GraspFoMPredictor:
         seed_idx = seeds.numpy().repeat(k)
         t = prep.points[seed_idx]  # (S·K, 3) gripper origin at the seed point
         cloud = prep.points[prep.valid]
-        local = hand_frame_points(cloud, R, t)  # (S·K, P, 3)
         if cfg.width_mode in ("centred", "completed"):
-            extent = local if surface is None or len(surface) == 0 else np.concatenate(
-                [local, hand_frame_points(surface, R, t)], axis=1)
-            width, offset, fits = centred_widths(extent, depth, self.gripper, cfg.width_margin)
+            extent = cloud if surface is None or len(surface) == 0 else np.concatenate([cloud, surface])
+            width, offset, fits = centred_widths_by_seed(extent, R, t, depth, k, self.gripper, cfg.width_margin)
             t = t + offset[:, None] * R[:, :, 1]
         else:
+            local = hand_frame_points(cloud, R, t)  # (S·K, P, 3)
             width, fits = local_widths(local, depth, self.gripper, cfg.width_margin), np.ones(len(t), dtype=bool)
         if cfg.view_term == "gravity" and T_world_cam is not None:
             rho = R[:, :, 0] @ -T_world_cam[2, :3]  # approach · world −z

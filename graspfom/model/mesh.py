@@ -7,7 +7,9 @@ vertices are mapped back with p = β + (γ / 2) R_cam_lat p̄. 3D Gaussian outpu
 :func:`extract_meshes` does it for a batch of objects coarse-to-fine: the logits on every ``coarse``-th
 grid point first (one batched query for all objects), then, in one more batched query, every grid point
 of the coarse cells whose corner logits do not all lie more than ``margin`` from the level on one side —
-the cells the surface can cross. Elsewhere the grid takes the trilinear interpolation of the coarse
+the cells the surface can cross (each object queried at exactly its own points: objects differ several-fold in
+how many cells their surface crosses, so one padded batch would spend ~45 % of the fine queries on padding).
+Elsewhere the grid takes the trilinear interpolation of the coarse
 logits, which keeps their (common) side of the level, so marching cubes sees the same surface as on the
 dense grid wherever the field is smooth at the coarse spacing. ``coarse=1`` evaluates every grid point.
 """
@@ -23,6 +25,10 @@ import torch.nn.functional as F
 from graspfom.meshes import PredictedMesh, empty_mesh  # noqa: F401  (re-exported)
 
 PredictedSurface = Callable[[torch.Tensor], torch.Tensor]
+
+#: ``query(p_bar, objects)``: occupancy logits (n, Q) at p̄ (n, Q, 3) of the objects ``objects`` (a slice of
+#: length n of the batch passed to :func:`extract_meshes`).
+BatchedSurface = Callable[[torch.Tensor, slice], torch.Tensor]
 
 
 def _axis(resolution: int) -> np.ndarray:
@@ -66,21 +72,28 @@ def _refine_indices(coarse_values: np.ndarray, stride: int, resolution: int, lev
     corners = np.stack([c[i : i + c.shape[0] - 1, j : j + c.shape[1] - 1, k : k + c.shape[2] - 1]
                         for i in (0, 1) for j in (0, 1) for k in (0, 1)])
     active = ~((corners.min(axis=0) > level + margin) | (corners.max(axis=0) < level - margin))
-    cells = np.argwhere(active)  # (A, 3) coarse cell indices
-    if len(cells) == 0:
-        return np.zeros((0, 3), dtype=np.int64)
-    offsets = np.stack(np.meshgrid(*[np.arange(stride + 1)] * 3, indexing="ij"), -1).reshape(-1, 3)
-    idx = (cells[:, None, :] * stride + offsets[None]).reshape(-1, 3)
-    idx = idx[(idx < resolution).all(axis=1)]
-    flat = np.unique((idx[:, 0] * resolution + idx[:, 1]) * resolution + idx[:, 2])
-    return np.stack(np.unravel_index(flat, (resolution,) * 3), axis=1)
+    # grid index j lies in coarse cell j // stride and, on a cell boundary (j % stride == 0), in the cell
+    # before it too: a point is refined when a cell it lies in is active (the dilation, one axis at a time)
+    j = np.arange(resolution)
+    own, before = j // stride, j // stride - 1
+    n_cells = active.shape[0]
+    own_ok, before_ok = own < n_cells, (j % stride == 0) & (before >= 0)
+    mark = active
+    for axis in range(3):
+        a = np.take(mark, np.minimum(own, n_cells - 1), axis=axis)
+        b = np.take(mark, np.maximum(before, 0), axis=axis)
+        shape = [1, 1, 1]
+        shape[axis] = resolution
+        mark = (a & own_ok.reshape(shape)) | (b & before_ok.reshape(shape))
+    return np.argwhere(mark)
 
 
 @torch.no_grad()
-def extract_meshes(logits_fn: Callable[[torch.Tensor], torch.Tensor], scales: Sequence[float],
-                   shifts: Sequence[np.ndarray], rotations: Sequence[np.ndarray], resolution: int = 48,
-                   coarse: int = 3, margin: float = 2.0, level: float = 0.0) -> list[PredictedMesh]:
-    """Meshes of B objects coarse-to-fine (module docstring); ``logits_fn`` maps (B, Q, 3) p̄ → (B, Q) logits.
+def extract_meshes(query: BatchedSurface, scales: Sequence[float], shifts: Sequence[np.ndarray],
+                   rotations: Sequence[np.ndarray], resolution: int = 48, coarse: int = 3, margin: float = 2.0,
+                   level: float = 0.0) -> list[PredictedMesh]:
+    """Meshes of B objects coarse-to-fine (module docstring); ``query`` gives the logits of a slice of them
+    (:data:`BatchedSurface`): all B at once on the coarse lattice, then one object at a time.
 
     ``scales`` (γ), ``shifts`` (β) and ``rotations`` (R_cam_lat) place each object's cube in the camera frame.
     """
@@ -88,25 +101,21 @@ def extract_meshes(logits_fn: Callable[[torch.Tensor], torch.Tensor], scales: Se
     if b == 0:
         return []
     if coarse <= 1:
-        return [extract_mesh(lambda q, i=i: logits_fn(q.expand(b, -1, -1))[i : i + 1], scales[i], shifts[i],
-                             rotations[i], resolution, level) for i in range(b)]
+        return [extract_mesh(lambda q, i=i: query(q, slice(i, i + 1)), scales[i], shifts[i], rotations[i],
+                             resolution, level) for i in range(b)]
     n_coarse = -(-(resolution - 1) // coarse) + 1  # coarse lattice reaches (or passes) the last grid index
     axis_c = (np.arange(n_coarse) * coarse + 0.5) / resolution * 2.0 - 1.0
     lattice = np.stack(np.meshgrid(axis_c, axis_c, axis_c, indexing="ij"), -1).reshape(-1, 3)
     q = torch.as_tensor(lattice, dtype=torch.float32)[None].expand(b, -1, -1)
-    coarse_vals = logits_fn(q).reshape(b, n_coarse, n_coarse, n_coarse)
+    coarse_vals = query(q, slice(0, b)).reshape(b, n_coarse, n_coarse, n_coarse)
     size = (n_coarse - 1) * coarse + 1
     dense = F.interpolate(coarse_vals[:, None], size=(size,) * 3, mode="trilinear", align_corners=True)
     volumes = dense[:, 0, :resolution, :resolution, :resolution].double().numpy().copy()
     coarse_np = coarse_vals.double().numpy()
-    refine = [_refine_indices(coarse_np[i], coarse, resolution, level, margin) for i in range(b)]
-    m = max(len(r) for r in refine)
-    if m:
-        axis = _axis(resolution)
-        pts = np.zeros((b, m, 3))
-        for i, r in enumerate(refine):
-            pts[i, : len(r)] = axis[r]
-        fine = logits_fn(torch.as_tensor(pts, dtype=torch.float32)).double().numpy()
-        for i, r in enumerate(refine):
-            volumes[i][r[:, 0], r[:, 1], r[:, 2]] = fine[i, : len(r)]
+    axis = _axis(resolution)
+    for i in range(b):
+        r = _refine_indices(coarse_np[i], coarse, resolution, level, margin)
+        if len(r):
+            fine = query(torch.as_tensor(axis[r], dtype=torch.float32)[None], slice(i, i + 1))
+            volumes[i][r[:, 0], r[:, 1], r[:, 2]] = fine[0].double().numpy()
     return [_mesh_from_volume(volumes[i], level, scales[i], shifts[i], rotations[i]) for i in range(b)]
