@@ -13,7 +13,8 @@ from scipy.spatial import cKDTree
 from graspfom.grasp import DEFAULT_GRIPPER, look_rotation, make_transform
 from graspfom.model import MODEL_PRESETS, GraspFoM, GraspFoMPredictor, ObjectObservation, PriorOutput
 from graspfom.model.anchors import encode_pose_targets
-from graspfom.model.infer import centred_widths, hand_collisions, hand_frame_points, local_widths
+from graspfom.model.infer import (centred_widths, centred_widths_by_seed, hand_collisions, hand_frame_points,
+                                  local_widths)
 from graspfom.model.synthetic import splat_partial_view
 
 CFG = MODEL_PRESETS["gfom-tiny"]
@@ -138,6 +139,20 @@ def test_centred_widths_do_not_inflate_at_edges_and_reject_what_does_not_fit():
     assert not centred_widths(wide, d, DEFAULT_GRIPPER, margin=0.005)[2][0]
     empty = hand_frame_points(pts, R, np.array([[0.0, 0.0, 0.05]]))  # nothing between the fingers
     assert not centred_widths(empty, d, DEFAULT_GRIPPER, margin=0.005)[2][0]
+
+
+def test_widths_by_seed_equal_the_dense_hand_frame_computation():
+    rng = np.random.default_rng(3)
+    points = rng.uniform(-0.12, 0.12, (600, 3)) * [1.0, 1.0, 0.5] + [0.0, 0.0, 0.6]
+    seeds, k = points[rng.choice(600, 12, replace=False)], 8  # 12 seed points, 8 hypotheses each
+    R = np.stack([look_rotation(rng.normal(size=3), rng.normal(size=3)) for _ in range(12 * k)])
+    t, depth = np.repeat(seeds, k, axis=0), rng.uniform(0.01, 0.04, 12 * k)
+    t[:k] += [0.0, 0.0, 1.0]  # the first seed far from every point: nothing between its fingers
+    dense = centred_widths(hand_frame_points(points, R, t), depth, DEFAULT_GRIPPER, margin=0.005)
+    by_seed = centred_widths_by_seed(points, R, t, depth, k, DEFAULT_GRIPPER, margin=0.005)
+    for a, b in zip(dense, by_seed):
+        np.testing.assert_allclose(b, a, atol=1e-12)
+    assert not by_seed[2][:k].any() and by_seed[2][k:].any()
 
 
 def test_scene_points_veto_hands_that_hit_them(ycb_views):
