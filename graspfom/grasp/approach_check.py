@@ -62,6 +62,10 @@ def closing_box(grasps: GraspGroup, open_margin: float, gripper: GripperGeometry
     return (np.stack([d - L, -half, -h / 2 * ones], axis=1), np.stack([d, half, h / 2 * ones], axis=1))
 
 
+#: Grasps whose frames :meth:`Obstacles.counts_in` moves every point into at once (grasps with distinct origins).
+DENSE_CHUNK = 32
+
+
 class Obstacles:
     """Points (a scene cloud, mesh surface samples; one frame) indexed once for many swept-hand tests.
 
@@ -80,8 +84,10 @@ class Obstacles:
                gripper: GripperGeometry = DEFAULT_GRIPPER, clearance: float = 0.0) -> np.ndarray:
         """(N,) number of points strictly inside a box of :func:`swept_boxes` of each grasp.
 
-        Only the points within the bounding sphere of each grasp's swept hand (a KD-tree query) are moved
-        into its frame; grasps that share their origin (the candidates of one label point) share one query.
+        Grasps that share their origin (the candidates of one label point) share one KD-tree query of the
+        points within reach; grasps with distinct origins move every point into their frames,
+        :data:`DENSE_CHUNK` grasps per matrix product, and test the boxes only where the points fall inside
+        the boxes' bounding box (on piles this is ~2x faster than a KD-tree query per grasp).
         """
         return self.counts_in(grasps, list(swept_boxes(grasps, open_margin, pregrasp, gripper, clearance)))
 
@@ -101,13 +107,21 @@ class Obstacles:
         lo = np.stack([b[0] for b in boxes], axis=1)  # (N, boxes, 3)
         hi = np.stack([b[1] for b in boxes], axis=1)
         outer_lo, outer_hi = lo.min(axis=1), hi.max(axis=1)  # (N, 3) the boxes' bounding box
-        centres, radii = _bounds(grasps, boxes)
-        for i, near in enumerate(self.tree.query_ball_point(centres, radii, return_sorted=False)):
-            if near:
-                local = (self.points[near] - t[i]) @ R[i]  # (n, 3) in grasp i's frame
-                local = local[((local > outer_lo[i]) & (local < outer_hi[i])).all(axis=1)]
-                inside = ((local > lo[i, :, None]) & (local < hi[i, :, None])).all(axis=2).any(axis=0)
-                out[i] = np.count_nonzero(inside)
+        for s in range(0, n, DENSE_CHUNK):  # every point in the frames of a chunk of grasps: one product
+            g = slice(s, min(n, s + DENSE_CHUNK))
+            offset = np.einsum("gi,gij->gj", t[g], R[g]).reshape(-1)
+            local = (self.points @ R[g].transpose(1, 0, 2).reshape(3, -1) - offset).reshape(len(self.points), -1, 3)
+            x, y, z = local[..., 0], local[..., 1], local[..., 2]  # (P, G) each
+            a, b = outer_lo[g], outer_hi[g]
+            near = (x > a[:, 0]) & (x < b[:, 0]) & (y > a[:, 1]) & (y < b[:, 1]) & (z > a[:, 2]) & (z < b[:, 2])
+            p, j = np.nonzero(near)
+            if len(p) == 0:
+                continue
+            x, y, z = x[p, j], y[p, j], z[p, j]
+            inside = np.zeros(len(p), dtype=bool)
+            for a, b in zip(lo[s + j].transpose(1, 0, 2), hi[s + j].transpose(1, 0, 2)):  # one box at a time
+                inside |= (x > a[:, 0]) & (x < b[:, 0]) & (y > a[:, 1]) & (y < b[:, 1]) & (z > a[:, 2]) & (z < b[:, 2])
+            out[g] = np.bincount(j[inside], minlength=g.stop - g.start)
         return out
 
     def _counts_by_origin(self, grasps: GraspGroup, first: np.ndarray, inverse: np.ndarray,
