@@ -57,7 +57,8 @@ def estimate_normals(points: npt.ArrayLike, k: int = 16, viewpoint: npt.ArrayLik
         return np.tile([0.0, 0.0, -1.0], (n, 1))
     k = min(k, n)
     _, idx = cKDTree(p).query(p, k=k)
-    nb = p[idx] - p[idx].mean(axis=1, keepdims=True)  # (N, k, 3)
+    nb = p[idx]  # (N, k, 3)
+    nb = nb - nb.mean(axis=1, keepdims=True)
     cov = np.einsum("nki,nkj->nij", nb, nb)
     _, vecs = np.linalg.eigh(cov)
     normals = vecs[:, :, 0]

@@ -72,3 +72,22 @@ def test_sample_surface_is_area_uniform():
     counts = np.bincount(np.argmax(np.abs(normals), axis=1), minlength=3)
     assert np.all(np.abs(counts / 60000 - 1 / 3) < 0.01)
     np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
+
+
+def test_read_only_gt_meshes_are_sampled_once_with_the_same_numbers(sphere):
+    from assets.types import MeshData
+    from benchmarks.metrics import recon
+
+    gt = MeshData(sphere.vertices, sphere.faces)  # an asset's mesh: read-only arrays
+    pred = trimesh.creation.icosphere(subdivisions=4, radius=0.032)
+    T = np.eye(4)
+    T[:3, 3] = (0.01, 0.0, 0.5)
+    recon._GT_SAMPLES.clear()
+    first = recon_metrics(pred.vertices + T[:3, 3], pred.faces, gt.vertices, gt.faces, T_cam_gt=T)
+    assert len(recon._GT_SAMPLES) == 1
+    again = recon_metrics(pred.vertices + T[:3, 3], pred.faces, gt.vertices, gt.faces, T_cam_gt=T)
+    fresh = recon_metrics(pred.vertices + T[:3, 3], pred.faces, gt.vertices.copy(), gt.faces.copy(), T_cam_gt=T)
+    assert first == again == fresh and len(recon._GT_SAMPLES) == 1  # writable copies are sampled, not memoised
+    other = MeshData(sphere.vertices * 1.2, sphere.faces)  # another read-only mesh gets its own samples
+    assert recon_metrics(pred.vertices + T[:3, 3], pred.faces, other.vertices, other.faces, T_cam_gt=T) != first
+    assert len(recon._GT_SAMPLES) == 2

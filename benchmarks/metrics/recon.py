@@ -110,6 +110,30 @@ def point_metrics(pred: np.ndarray, pred_n: np.ndarray, gt: np.ndarray, gt_n: np
                        n_pred=len(pred), n_gt=len(gt))
 
 
+#: GT samples (object frame) of the meshes scored last: (id(vertices), id(faces), n, seed) → (vertices, faces,
+#: points, normals). A sweep scores the same few GT meshes at every observation; their samples depend only on
+#: the mesh, n and the seed, so they are drawn once — for read-only arrays only (an asset's ``MeshData``),
+#: which cannot change under the memo; the arrays are held, so their ids stay theirs.
+_GT_SAMPLES: dict[tuple[int, int, int, int], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+_GT_SAMPLES_MAX = 128
+
+
+def _gt_samples(vertices: npt.ArrayLike, faces: npt.ArrayLike, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`sample_surface` of a GT mesh with ``default_rng(seed)``, memoised for read-only arrays."""
+    if not all(isinstance(a, np.ndarray) and not a.flags.writeable for a in (vertices, faces)):
+        return sample_surface(vertices, faces, n, np.random.default_rng(seed))
+    key = (id(vertices), id(faces), int(n), int(seed))
+    hit = _GT_SAMPLES.get(key)
+    if hit is not None and hit[0] is vertices and hit[1] is faces:
+        return hit[2], hit[3]
+    points, normals = sample_surface(vertices, faces, n, np.random.default_rng(seed))
+    points.flags.writeable = normals.flags.writeable = False
+    if len(_GT_SAMPLES) >= _GT_SAMPLES_MAX:
+        _GT_SAMPLES.pop(next(iter(_GT_SAMPLES)))
+    _GT_SAMPLES[key] = (vertices, faces, points, normals)
+    return points, normals
+
+
 def recon_metrics(
     pred_vertices: npt.ArrayLike, pred_faces: npt.ArrayLike,
     gt_vertices: npt.ArrayLike, gt_faces: npt.ArrayLike,
@@ -129,7 +153,7 @@ def recon_metrics(
     """
     cfg = config or ReconConfig()
     pred, pred_n = sample_surface(pred_vertices, pred_faces, cfg.n_samples, np.random.default_rng(cfg.seed))
-    gt, gt_n = sample_surface(gt_vertices, gt_faces, cfg.n_samples, np.random.default_rng(cfg.seed))
+    gt, gt_n = _gt_samples(gt_vertices, gt_faces, cfg.n_samples, cfg.seed)
     if T_cam_gt is not None:
         T = np.asarray(T_cam_gt, dtype=np.float64)
         gt, gt_n = transform_points(T, gt), gt_n @ T[:3, :3].T
