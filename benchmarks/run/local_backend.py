@@ -10,6 +10,7 @@ sweep) exits after the episode it is running instead of lingering as an orphan.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import queue
 import sys
 from collections import deque
@@ -99,6 +100,21 @@ def _worker_main(spec: WorkerSpec, tasks: "mp.Queue", results: "mp.Queue", worke
         except Exception:
             results.put(("error", worker_id, task, traceback.format_exc()))
     env.close()
+    _exit_now(results)
+
+
+def _exit_now(results: "mp.Queue") -> None:
+    """Ends the worker once its results are in the pipe, without the interpreter's teardown.
+
+    Everything a worker leaves behind is written by then (rows sent, caches written atomically, the env
+    closed); what remains is finalising every imported module, which took 0.4 s (heuristic policy) and
+    1.0 s (torch loaded) after the sweep's last episode, measured, and the sweep's parent waits for it.
+    """
+    results.close()
+    results.join_thread()  # the feeder thread has handed every message to the pipe
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 class LocalPool:
