@@ -17,6 +17,7 @@ on each side: the distance the hand must keep from everything on its way in.
 
 from __future__ import annotations
 
+import functools
 from typing import Iterator
 
 import numpy as np
@@ -75,7 +76,11 @@ class Obstacles:
 
     def __init__(self, points: npt.ArrayLike) -> None:
         self.points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        self.tree = cKDTree(self.points) if len(self.points) else None
+
+    @functools.cached_property
+    def tree(self) -> cKDTree | None:
+        """KD-tree of the points (built on first use: only grasps that share origins query it); None if empty."""
+        return cKDTree(self.points) if len(self.points) else None
 
     def __len__(self) -> int:
         return len(self.points)
@@ -96,7 +101,7 @@ class Obstacles:
         frame, as :func:`swept_boxes` and :func:`closing_box` give them)."""
         n = len(grasps)
         out = np.zeros(n, dtype=np.int64)
-        if n == 0 or self.tree is None:
+        if n == 0 or len(self.points) == 0:
             return out
         t, R = grasps.translations, grasps.rotations
         order = np.lexsort(t.T[::-1])

@@ -126,7 +126,7 @@ def centred_widths_by_seed(points: np.ndarray, R: np.ndarray, t: np.ndarray, dep
     if h and len(points):
         reach_x = max(gripper.depth_base, float(depth.max()))
         radius = float(np.sqrt(reach_x**2 + gripper.max_opening**2 + (gripper.finger_height / 2) ** 2))
-        tree = cKDTree(points)
+        tree = cKDTree(points)  # the ball is grown by a hair so that a point exactly at its radius is not lost
         for s, near in enumerate(tree.query_ball_point(t[::k], r=radius * (1 + 1e-9), return_sorted=False)):
             if not near:
                 continue
@@ -278,12 +278,13 @@ class GraspFoMPredictor:
         t_encode = time.perf_counter() - t0
         t1 = time.perf_counter()
         meshes: list[PredictedMesh | None] = [None] * len(prepared)
-        if with_mesh or cfg.width_mode == "completed":  # one feature grid and two batched queries for all objects
+        if with_mesh or cfg.width_mode == "completed":  # one feature grid for all objects, queried per slice
             features = self.model.h_surf.feature_grid(enc.latent_updated)
             preps = [p for _, p in prepared]
-            meshes = list(extract_meshes(lambda q, rows: self.model.h_surf.query(features[rows], q), [p.scale for p in preps],
-                                         [p.shift for p in preps], [p.R_cam_lat for p in preps],
-                                         cfg.mesh_resolution, cfg.mesh_coarse, cfg.mesh_refine_margin))
+            meshes = list(extract_meshes(lambda q, rows: self.model.h_surf.query(features[rows], q),
+                                         [p.scale for p in preps], [p.shift for p in preps],
+                                         [p.R_cam_lat for p in preps], cfg.mesh_resolution, cfg.mesh_coarse,
+                                         cfg.mesh_refine_margin))
         t_mesh = time.perf_counter() - t1
         shared = None
         if scene.n > 0 and cfg.collision_hand == "physical":

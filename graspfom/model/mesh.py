@@ -5,11 +5,11 @@ cube p̄ ∈ [-1, 1]³, the zero level set is extracted with scikit-image's ``ma
 vertices are mapped back with p = β + (γ / 2) R_cam_lat p̄. 3D Gaussian output is out of scope.
 
 :func:`extract_meshes` does it for a batch of objects coarse-to-fine: the logits on every ``coarse``-th
-grid point first (one batched query for all objects), then, in one more batched query, every grid point
-of the coarse cells whose corner logits do not all lie more than ``margin`` from the level on one side —
-the cells the surface can cross (each object queried at exactly its own points: objects differ several-fold in
-how many cells their surface crosses, so one padded batch would spend ~45 % of the fine queries on padding).
-Elsewhere the grid takes the trilinear interpolation of the coarse
+grid point first (one batched query for all objects), then every grid point of the coarse cells whose
+corner logits do not all lie more than ``margin`` from the level on one side — the cells the surface can
+cross — one query per object at exactly its own points (objects differ several-fold in how many cells their
+surface crosses: one padded batch spent ~45 % of these queries on padding). Elsewhere the grid takes the
+trilinear interpolation of the coarse
 logits, which keeps their (common) side of the level, so marching cubes sees the same surface as on the
 dense grid wherever the field is smooth at the coarse spacing. ``coarse=1`` evaluates every grid point.
 """
