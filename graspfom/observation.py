@@ -105,17 +105,19 @@ def object_clouds(
     xyz = depth_to_points(depth, obs["intrinsics"])
     rgb = np.asarray(obs["rgb"])
     clouds = []
-    valid = np.isfinite(depth) & (depth > 0)
-    for label in np.unique(mask[valid]):
+    valid_pixels = np.flatnonzero(np.isfinite(depth) & (depth > 0))  # raster order
+    labels = mask.ravel()[valid_pixels]
+    for label in np.unique(labels):
         if label <= 0:
             continue
-        rows, cols = np.nonzero((mask == label) & valid)
-        if rows.size < min_points:
+        pixels = valid_pixels[labels == label]
+        if pixels.size < min_points:
             continue
-        if max_points is not None and rows.size > max_points:
-            pick = (np.sort(rng.choice(rows.size, max_points, replace=False)) if rng is not None
-                    else np.linspace(0, rows.size - 1, max_points).astype(int))
-            rows, cols = rows[pick], cols[pick]
+        if max_points is not None and pixels.size > max_points:
+            pick = (np.sort(rng.choice(pixels.size, max_points, replace=False)) if rng is not None
+                    else np.linspace(0, pixels.size - 1, max_points).astype(int))
+            pixels = pixels[pick]
+        rows, cols = np.divmod(pixels, mask.shape[1])
         pts = xyz[rows, cols]
         clouds.append(ObjectCloud(int(label), pts, rgb[rows, cols].astype(np.uint8), np.stack([rows, cols], axis=1)))
     return clouds
