@@ -14,6 +14,8 @@ pass (segmentation colours in the colour buffer, depth in the depth buffer), RGB
 from __future__ import annotations
 
 import threading
+from contextlib import contextmanager
+from typing import Iterator
 
 import mujoco
 import numpy as np
@@ -62,22 +64,39 @@ def _gl_context() -> object:
     return ctx
 
 
+@contextmanager
+def _uploaded_empty(model: mujoco.MjModel, meshes: np.ndarray) -> Iterator[None]:
+    """While inside, ``meshes`` have no faces and no hull, so a new ``MjrContext`` uploads them empty; the
+    model is restored on exit."""
+    faces, graphs = model.mesh_facenum[meshes].copy(), model.mesh_graphadr[meshes].copy()
+    model.mesh_facenum[meshes], model.mesh_graphadr[meshes] = 0, -1
+    try:
+        yield
+    finally:
+        model.mesh_facenum[meshes], model.mesh_graphadr[meshes] = faces, graphs
+
+
 class FrameRenderer:
     """Renders one model's cameras into numpy images; create once per model and reuse.
 
     Args:
         model: the compiled model (its offscreen framebuffer bounds every image size).
         geom_mask_value: (ngeom,) int32, mask value of each geom (0 = background, k = slot k−1).
+        undrawn_meshes: ids of meshes only geoms this renderer never shows use (the objects' collision hulls,
+            in a hidden geom group for good): they are not uploaded to the GPU (23 of a 5-object scene's
+            52 ms renderer context, measured; images identical).
     """
 
-    def __init__(self, model: mujoco.MjModel, geom_mask_value: np.ndarray) -> None:
+    def __init__(self, model: mujoco.MjModel, geom_mask_value: np.ndarray,
+                 undrawn_meshes: npt.ArrayLike = ()) -> None:
         self._model = model
+        self._option = mujoco.MjvOption()
         _gl_context()
-        self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
+        with _uploaded_empty(model, np.asarray(undrawn_meshes, dtype=np.int64)):
+            self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
         self._scene = mujoco.MjvScene(model, maxgeom=2000)
-        self._option = mujoco.MjvOption()
         self._free_cam = mujoco.MjvCamera()
         self._mask_lut = np.asarray(geom_mask_value, dtype=np.int32)
         self._max = (model.vis.global_.offwidth, model.vis.global_.offheight)

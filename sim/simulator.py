@@ -29,6 +29,7 @@ from sim.drivers import make_driver
 from sim.exceptions import SceneError
 from sim.execute import Attempt
 from sim.index import SceneIndex
+from sim.objects import COLLISION_GROUP
 from sim.outcome import OutcomeJudge, Verdict
 from sim.scene import TABLE_HALF, build_scene_spec
 from sim.types import AttemptResult, CameraView, ObjectState, Observation, Outcome
@@ -347,7 +348,11 @@ class Simulator:
     @property
     def renderer(self) -> FrameRenderer:
         if self._renderer is None:
-            self._renderer = FrameRenderer(self.model, self.index.mask_lut)
+            m, groups = self.model, self._obj_geom_state[2]  # the groups as built (removal hides objects)
+            hulls = (m.geom_type == mujoco.mjtGeom.mjGEOM_MESH) & (groups == COLLISION_GROUP)
+            drawn = (m.geom_type == mujoco.mjtGeom.mjGEOM_MESH) & (groups != COLLISION_GROUP)
+            undrawn = np.setdiff1d(m.geom_dataid[hulls], m.geom_dataid[drawn])
+            self._renderer = FrameRenderer(m, self.index.mask_lut, undrawn_meshes=undrawn)
         return self._renderer
 
     def _view(self, cam, rgb: bool, depth: bool, mask: bool, rng: np.random.Generator | None) -> CameraView:

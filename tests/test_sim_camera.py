@@ -145,3 +145,30 @@ def test_has_rendered_once_a_view_was_rendered(scene):
 
     scene[0].observe(rgb=False, depth=False)
     assert has_rendered()  # a child forked from this process could not render (envs.base refuses to)
+
+
+def test_collision_hulls_are_not_uploaded_and_images_are_unchanged(scene):
+    import mujoco
+
+    from sim.camera import FrameRenderer
+    from sim.objects import COLLISION_GROUP
+
+    sim, _ = scene
+    m = sim.model
+    mesh_geoms = m.geom_type == mujoco.mjtGeom.mjGEOM_MESH
+    hulls = np.unique(m.geom_dataid[mesh_geoms & (m.geom_group == COLLISION_GROUP)])
+    assert len(hulls) > 0
+    faces, graphs = m.mesh_facenum.copy(), m.mesh_graphadr.copy()
+    slim = FrameRenderer(m, sim.index.mask_lut, undrawn_meshes=hulls)
+    full = FrameRenderer(m, sim.index.mask_lut)  # every mesh uploaded
+    np.testing.assert_array_equal(m.mesh_facenum, faces)  # the model is restored
+    np.testing.assert_array_equal(m.mesh_graphadr, graphs)
+    cam = sim.index.cam_ids["main"]
+    for a, b in zip(slim.render(sim.data, cam, 320, 240), full.render(sim.data, cam, 320, 240)):
+        np.testing.assert_array_equal(a, b)
+    # what it saves is real: a renderer that skips a drawn mesh loses that object in the image
+    visual = np.unique(m.geom_dataid[mesh_geoms & (m.geom_group != COLLISION_GROUP)])
+    broken = FrameRenderer(m, sim.index.mask_lut, undrawn_meshes=visual)
+    assert not np.array_equal(broken.render(sim.data, cam, 320, 240)[2], full.render(sim.data, cam, 320, 240)[2])
+    for r in (slim, full, broken):
+        r.close()
