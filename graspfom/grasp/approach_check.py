@@ -104,11 +104,12 @@ class Obstacles:
         if n == 0 or len(self.points) == 0:
             return out
         t, R = grasps.translations, grasps.rotations
-        order = np.lexsort(t.T[::-1])
-        distinct = np.r_[True, np.any(np.diff(t[order], axis=0) != 0, axis=1)]
-        if np.count_nonzero(distinct) * 2 <= n:  # many grasps per origin: one product per origin
-            _, first, inverse = np.unique(t, axis=0, return_index=True, return_inverse=True)
-            return self._counts_by_origin(grasps, first, inverse.reshape(-1), boxes)
+        order = np.lexsort(t.T[::-1])  # equal origins side by side, each run in index order
+        starts = np.r_[True, np.any(np.diff(t[order], axis=0) != 0, axis=1)]
+        if np.count_nonzero(starts) * 2 <= n:  # many grasps per origin: one product per origin
+            inverse = np.empty(n, dtype=np.int64)
+            inverse[order] = np.cumsum(starts) - 1  # each grasp's origin, numbered in sorted order
+            return self._counts_by_origin(grasps, order[starts], inverse, boxes)
         lo = np.stack([b[0] for b in boxes], axis=1)  # (N, boxes, 3)
         hi = np.stack([b[1] for b in boxes], axis=1)
         outer_lo, outer_hi = lo.min(axis=1), hi.max(axis=1)  # (N, 3) the boxes' bounding box
