@@ -19,11 +19,13 @@ of the mesh arrays and every parameter.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import asdict
 
 from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 
 from assets.cache import cache_key, cached_npz
 from assets.types import MeshData, ObjectAsset
@@ -124,6 +126,101 @@ def compute_sdf(mesh: trimesh.Trimesh, resolution: float = DEFAULT_RESOLUTION,
     far = ~band
     values[far] = np.where(outside[far], dist[far], -dist[far])
     return SdfGrid(values.reshape(tuple(dims)), lo, resolution)
+
+
+#: Most triangles kept per vertex in :class:`MeshInside`'s one-ring (a CAD cap's centre may have hundreds).
+RING_CAP = 32
+
+
+def _vertex_faces(faces: np.ndarray, n_vertices: int, cap: int) -> np.ndarray:
+    """(V, ≤cap) the triangles at each vertex, rows padded by repeating one of them (a repeat changes no minimum)."""
+    flat = faces.reshape(-1)
+    order = np.argsort(flat, kind="stable")
+    owner = order // 3
+    counts = np.bincount(flat, minlength=n_vertices)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    width = int(min(max(int(counts.max(initial=1)), 1), cap))
+    slot = np.minimum(np.arange(width)[None, :], np.maximum(counts[:, None] - 1, 0))
+    ring = owner[np.minimum(start[:, None] + slot, len(owner) - 1)]
+    return ring
+
+
+class MeshInside:
+    """Inside test of a watertight mesh (object frame [m]), exact near its surface, its search index built once.
+
+    ``sdf`` (the mesh's :func:`object_sdf`) decides where it reads two cells or more from the surface. Closer in,
+    the grid cannot: a wall thinner than a cell (a bowl's, a mug's, 2–3 mm on a 2 mm grid) holds no cell centre,
+    so the interpolated field stays positive through it and reads its inside as outside. There the closest point
+    q on the mesh decides: inside when p lies behind the plane of the closest triangle (for q on an edge or a
+    vertex, of the triangle through q whose plane p lies farthest from). The closest triangle is searched among
+    the triangles of the ``neighbours`` surface samples nearest to p (area-uniform, as dense as
+    :func:`compute_sdf`'s, fixed seed: long, thin CAD triangles are found) and the ``neighbours`` triangles with
+    the nearest centroids (a scan's small ones). Points
+    outside the grid are outside (it pads the mesh's bounding box).
+    """
+
+    def __init__(self, mesh: MeshData, sdf: SdfGrid, neighbours: int = 16) -> None:
+        self.mesh, self.sdf, self.neighbours = mesh, sdf, int(neighbours)
+
+    @functools.cached_property
+    def _index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, "cKDTree", "cKDTree"]:
+        """(triangles, unit normals, faces, one-ring, sample tree with each sample's triangle, centroid tree),
+        built on first use (a data set labelled by the SDF never needs them)."""
+        import trimesh
+        from scipy.spatial import cKDTree
+
+        faces = np.asarray(self.mesh.faces, dtype=np.int64)
+        tri = np.asarray(self.mesh.vertices, dtype=np.float64)[faces]  # (F, 3, 3)
+        n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        normals = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+        tm = trimesh.Trimesh(np.asarray(self.mesh.vertices), faces, process=False)
+        spacing = self.sdf.resolution / 3.0
+        count = int(np.clip(tm.area / spacing**2, 20_000, MAX_SAMPLES))
+        samples, sample_face = trimesh.sample.sample_surface(tm, count, seed=SAMPLE_SEED)
+        ring = _vertex_faces(faces, len(self.mesh.vertices), RING_CAP)
+        return tri, normals, faces, ring, (cKDTree(samples), np.asarray(sample_face)), cKDTree(tri.mean(axis=1))
+
+    def _planes(self, points: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distances (n, k) from each point to its candidate triangles ``faces`` (n, k) and signed distances
+        from their planes (n, k)."""
+        from assets.fidelity import closest_on_triangles
+
+        tri, normals = self._index[:2]
+        p = points[:, None, :]
+        t = tri[faces]
+        q = closest_on_triangles(p, t[..., 0, :], t[..., 1, :], t[..., 2, :])
+        return np.linalg.norm(q - p, axis=-1), np.einsum("nkd,nkd->nk", p - q, normals[faces])
+
+    def __call__(self, points: npt.ArrayLike) -> np.ndarray:
+        """(N,) bool for (N, 3) object-frame points [m]."""
+        P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        u = self.sdf.to_grid(P)
+        in_grid = np.all((u >= 0) & (u <= np.asarray(self.sdf.dims) - 1), axis=1)
+        values = np.full(len(P), np.inf)
+        values[in_grid] = self.sdf.query_grid(u[in_grid])
+        inside = values < 0
+        near = np.nonzero(np.abs(values) < 2.0 * self.sdf.resolution)[0]
+        if len(near) == 0:
+            return inside
+        tri, _, mesh_faces, ring, (samples, sample_face), centroids = self._index
+        x, rows = P[near], np.arange(len(near))
+        _, nn = samples.query(x, k=self.neighbours)
+        _, nc = centroids.query(x, k=min(self.neighbours, len(tri)))
+        faces = np.concatenate([sample_face[np.asarray(nn).reshape(len(near), -1)],
+                                np.asarray(nc).reshape(len(near), -1)], axis=1)  # (n, 2k) candidate triangles
+        d, _ = self._planes(x, faces)
+        best = faces[rows, np.argmin(d, axis=1)]
+        faces = np.concatenate([faces, ring[mesh_faces[best]].reshape(len(near), -1)], axis=1)
+        d, side = self._planes(x, faces)  # with every triangle at the best one's corners (its edges, vertices)
+        through = d <= d.min(axis=1, keepdims=True) + 1e-12  # the closest triangle, or all through its edge/vertex
+        pick = np.argmax(np.where(through, np.abs(side), -1.0), axis=1)
+        inside[near] = side[rows, pick] < 0
+        return inside
+
+
+def inside_mesh(points: npt.ArrayLike, mesh: MeshData, sdf: SdfGrid) -> np.ndarray:
+    """(N,) bool: object-frame points [m] inside the watertight ``mesh`` (:class:`MeshInside`, built for this call)."""
+    return MeshInside(mesh, sdf)(points)
 
 
 def object_sdf(obj: ObjectAsset | MeshData | trimesh.Trimesh, resolution: float = DEFAULT_RESOLUTION,

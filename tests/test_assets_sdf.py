@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from assets.sdf import compute_sdf, object_grasp_labels, object_sdf
+from assets.sdf import compute_sdf, inside_mesh, object_grasp_labels, object_sdf
 from assets.types import MeshData
 from graspfom.grasp.annotate import AnnotatorConfig
 
@@ -62,3 +62,33 @@ def test_object_grasp_labels_cached(cache):
     assert len(list((cache / "grasp_labels").glob("*.npz"))) == 1
     b = object_grasp_labels(mesh, cfg, resolution=0.003, progress=False)
     np.testing.assert_array_equal(a["scores"], b["scores"])
+
+
+def test_inside_mesh_sees_walls_thinner_than_the_sdf_grid():
+    # A tube with a 1.5 mm wall (a cup's or a bowl's): no 2 mm grid cell lies inside it, so the SDF's sign calls
+    # its inside outside; inside_mesh must agree with the analytic truth everywhere, near the wall and far from it.
+    r_in, r_out, h = 0.030, 0.0315, 0.06
+    tube = trimesh.creation.annulus(r_min=r_in, r_max=r_out, height=h, sections=256)
+    mesh = MeshData(np.asarray(tube.vertices), np.asarray(tube.faces))
+    sdf = compute_sdf(tube)
+    rng = np.random.default_rng(0)
+    ang = rng.uniform(0, 2 * np.pi, 4000)
+    r = np.concatenate([rng.uniform(r_in - 0.004, r_out + 0.004, 3000), rng.uniform(0.0, 0.045, 1000)])
+    z = rng.uniform(-0.04, 0.04, 4000)
+    q = np.stack([r * np.cos(ang), r * np.sin(ang), z], axis=1)
+    # the 256-gon's inner and outer faces lie within 3 µm of the circles: keep clear of them by 10 µm
+    clear = (np.minimum(np.abs(r - r_in), np.abs(r - r_out)) > 1e-5) & (np.abs(np.abs(z) - h / 2) > 1e-5)
+    truth = (r > r_in) & (r < r_out) & (np.abs(z) < h / 2)
+    got = inside_mesh(q, mesh, sdf)
+    assert truth[clear].sum() > 300
+    np.testing.assert_array_equal(got[clear], truth[clear])
+    u = sdf.to_grid(q)
+    by_sign = sdf.query_grid(u) < 0
+    assert by_sign[clear & truth].mean() < 0.5  # what the grid alone gets wrong (the old occupancy labels)
+    box = trimesh.creation.box((0.05, 0.08, 0.12))  # thick walls: both agree away from the faces
+    p = rng.uniform(-0.04, 0.04, (2000, 3)) * [1, 1.5, 2]
+    d = np.abs(p) - [0.025, 0.04, 0.06]
+    inside = np.all(d < 0, axis=1)
+    far = np.abs(np.linalg.norm(np.maximum(d, 0), axis=1) + np.minimum(d.max(axis=1), 0)) > 1e-5
+    got = inside_mesh(p, MeshData(np.asarray(box.vertices), np.asarray(box.faces)), compute_sdf(box))
+    np.testing.assert_array_equal(got[far], inside[far])

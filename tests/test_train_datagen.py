@@ -232,11 +232,51 @@ def test_pose_tests_take_the_deepest_of_equally_good_candidates():
 
 
 def test_pose_ties_enters_the_hash_only_when_it_differs_from_the_old_behaviour():
-    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random")  # made before the field existed
+    # made before the field existed (and before ``occupancy``)
+    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random", occupancy="sdf")
     assert wave2.params_hash() == "b4b4627ef749fee97e662315c81f161775fa979eeab57dc6ee3c3f60b2922024"
-    assert DatagenConfig(views=4000, procedural_seeds=1).params_hash() != wave2.params_hash()
+    assert DatagenConfig(views=4000, procedural_seeds=1, occupancy="sdf").params_hash() != wave2.params_hash()
     with pytest.raises(ConfigError, match="pose_ties"):
         DatagenConfig(pose_ties="shallow")
+
+
+def test_occupancy_labels_are_exact_by_default_and_the_old_labels_keep_their_hash():
+    from benchmarks.datagen.sim_views import config_from_args, config_parser
+
+    assert DatagenConfig().occupancy == "exact" and DatagenConfig().legacy().occupancy == "sdf"
+    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random", occupancy="sdf")
+    assert wave2.params_hash() == "b4b4627ef749fee97e662315c81f161775fa979eeab57dc6ee3c3f60b2922024"
+    with pytest.raises(ConfigError, match="occupancy"):
+        DatagenConfig(occupancy="winding")
+    parser = config_parser("datagen", "")
+    cfg = config_from_args(vars(parser.parse_args(["--legacy", "--views", "12", "--occupancy", "exact"])))
+    assert cfg.occupancy == "exact" and cfg.hand == "graspnet" and cfg.views == 12  # a given flag beats --legacy
+    assert config_from_args(vars(parser.parse_args(["--legacy"]))) == DatagenConfig().legacy()
+
+
+def test_exact_occupancy_labels_see_the_mugs_wall(physical):
+    # The default set labels its occupancy samples by the mesh (assets.sdf.MeshInside); the 2 mm SDF's sign
+    # calls part of the mug's wall outside, so the two differ there and only there.
+    from assets import load_object_set
+    from assets.sdf import MeshInside, object_sdf
+
+    _, ds = physical
+    assets = {a.name: a for a in load_object_set("ycb:seen").objects}
+    differ = {}
+    for i in range(len(ds)):
+        s = ds[i]
+        a = assets[s.name]
+        sdf = object_sdf(a)
+        occ_obj = transform_points(invert_transform(s.T_cam_obj), s.occ_points.astype(np.float64))
+        np.testing.assert_array_equal(s.occ_labels.astype(bool), MeshInside(a.visual, sdf)(occ_obj))
+        u = sdf.to_grid(occ_obj)
+        in_grid = np.all((u >= 0) & (u <= np.asarray(sdf.dims) - 1), axis=1)
+        by_sign = np.zeros(len(u), dtype=bool)
+        by_sign[in_grid] = sdf.query_grid(u[in_grid]) < 0
+        changed = by_sign != s.occ_labels.astype(bool)
+        differ[s.name] = differ.get(s.name, 0) + int(changed.sum())
+        assert np.all(np.abs(sdf.query(occ_obj[changed])) < 2 * sdf.resolution)  # only near the surface
+    assert differ.get("025_mug", 0) > 0, differ
 
 
 def test_failed_physical_labels_map_onto_the_dense_labels():

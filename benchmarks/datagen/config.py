@@ -16,12 +16,14 @@ CAMERA_MODES = ("jitter", "cycle")
 HANDS = ("physical", "graspnet")
 GRASPNESS_MODES = ("global", "object")
 POSE_TIES = ("deeper", "random")
+OCCUPANCY_LABELS = ("exact", "sdf")
 #: Fields added after v1 and their v1 behaviour: a field enters the parameter hash only when it differs from
 #: this value, so a v1 data set keeps its hash (and folder) under this code.
 LEGACY_VALUES = {"label_views": 300, "label_points": 400, "scenes": ("pile",), "procedural_fraction": 0.0,
                  "procedural_seeds": 6, "noise_fraction": 0.0, "camera": "cycle", "camera_jitter": 0.04,
                  "target_jitter": 0.03, "hand": "graspnet", "physical_labels": False, "graspness": "object",
-                 "graspness_scale": 0.004, "pose_tests": 2, "fraction_tests": 1, "pose_ties": "random"}
+                 "graspness_scale": 0.004, "pose_tests": 2, "fraction_tests": 1, "pose_ties": "random",
+                 "occupancy": "sdf"}
 
 
 @dataclass(frozen=True)
@@ -59,6 +61,11 @@ class DatagenConfig:
         pose_ties: which of a label point's equally good candidates the physical hand tests first for its pose
             target: "deeper" (the deepest, as the "graspnet" hand's targets) or "random" (data sets made before
             this field, e.g. wave 2's 4000 views; their pose targets came out shallower).
+        occupancy: how the prior's occupancy samples are labelled: "exact" — inside the object's mesh
+            (:func:`assets.sdf.inside_mesh`: the SDF's sign away from the surface, the closest triangle's side
+            within two cells of it), on the float32 points the shard stores; "sdf" — the 2 mm SDF's sign
+            everywhere (data sets made before this field): it reads the inside of walls thinner than a cell as
+            outside — 94 % of the bowl's inside samples at ``surface_sigma`` = 1 cm, 9 % of the mug's.
     """
 
     object_set: str = "ycb:seen"
@@ -95,6 +102,7 @@ class DatagenConfig:
     pose_tests: int = 2
     fraction_tests: int = 1
     pose_ties: str = "deeper"
+    occupancy: str = "exact"
 
     def __post_init__(self) -> None:
         for name in ("views", "num_objects", "cameras", "min_points", "max_points", "num_occupancy", "anchor_poses",
@@ -112,6 +120,7 @@ class DatagenConfig:
         check_choice("DatagenConfig", "hand", self.hand, HANDS)
         check_choice("DatagenConfig", "graspness", self.graspness, GRASPNESS_MODES)
         check_choice("DatagenConfig", "pose_ties", self.pose_ties, POSE_TIES)
+        check_choice("DatagenConfig", "occupancy", self.occupancy, OCCUPANCY_LABELS)
         if not isinstance(self.physical_labels, bool):
             raise ConfigError(f"DatagenConfig.physical_labels must be a bool, got {self.physical_labels!r}")
         scenes = tuple(self.scenes)

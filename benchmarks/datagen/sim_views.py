@@ -180,30 +180,32 @@ def config_parser(prog: str, description: str) -> argparse.ArgumentParser:
     """The command line of a :class:`DatagenConfig`: one flag per field, ``--legacy``, ``--out``."""
     parser = argparse.ArgumentParser(prog=prog, description=description)
     parser.add_argument("--out", default=None, help="dataset folder (default: $GRASPFOM_CACHE/datasets/<hash>)")
-    for f in dataclasses.fields(DatagenConfig):
+    for f in dataclasses.fields(DatagenConfig):  # no argparse defaults: config_from_args sees what was given
         flag = "--" + f.name.replace("_", "-")
         if f.name == "objects":
-            parser.add_argument(flag, default=None, help="comma-separated object names (default: sample)")
+            parser.add_argument(flag, default=argparse.SUPPRESS, help="comma-separated object names (default: sample)")
         elif isinstance(f.default, tuple):
-            parser.add_argument(flag, type=lambda text: tuple(t for t in text.split(",") if t), default=f.default,
-                                help=f"comma-separated (default {','.join(f.default)})")
+            parser.add_argument(flag, type=lambda text: tuple(t for t in text.split(",") if t),
+                                default=argparse.SUPPRESS, help=f"comma-separated (default {','.join(f.default)})")
         elif isinstance(f.default, bool):
-            parser.add_argument(flag, type=lambda text, name=f.name: parse_switch(name, text), default=f.default,
-                                help="on/off")
+            parser.add_argument(flag, type=lambda text, name=f.name: parse_switch(name, text),
+                                default=argparse.SUPPRESS, help=f"on/off (default {'on' if f.default else 'off'})")
         else:
-            parser.add_argument(flag, type=type(f.default), default=f.default)
-    parser.add_argument("--legacy", action="store_true", help="the v1 value of every post-v1 field left at its default")
+            parser.add_argument(flag, type=type(f.default), default=argparse.SUPPRESS, help=f"default {f.default}")
+    parser.add_argument("--legacy", action="store_true", help="the v1 value of every post-v1 field not given")
     return parser
 
 
 def config_from_args(args: dict[str, Any]) -> DatagenConfig:
     """The :class:`DatagenConfig` of parsed :func:`config_parser` arguments (the config's keys are consumed)."""
     fields = {f.name: f.default for f in dataclasses.fields(DatagenConfig)}
-    values = {k: args.pop(k) for k in fields}
-    if values["objects"]:
-        values["objects"] = tuple(values["objects"].split(","))
-    if args.pop("legacy", False):
-        values.update({k: v for k, v in LEGACY_VALUES.items() if values[k] == fields[k]})
+    given = {k: args.pop(k) for k in fields if k in args}
+    if given.get("objects"):
+        given["objects"] = tuple(given["objects"].split(","))
+    values = dict(fields)
+    if args.pop("legacy", False):  # a flag given explicitly wins over its v1 value (--legacy --occupancy exact)
+        values.update(LEGACY_VALUES)
+    values.update(given)
     return DatagenConfig(**values)
 
 

@@ -13,10 +13,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from assets.physical_labels import PhysicalLabels
-from assets.sdf import object_grasp_labels, object_sdf, surface_samples
+from assets.sdf import MeshInside, object_grasp_labels, object_sdf, surface_samples
 from assets.types import ObjectAsset
 from benchmarks.datagen.config import DatagenConfig
 from benchmarks.datagen.executable import HAND_VOXEL, Candidates, Executable, analytic_candidates
+from graspfom.errors import ConfigError
 from graspfom.grasp import DEFAULT_GRIPPER, GripperGeometry, invert_transform, transform_points
 from graspfom.grasp.analytic import voxel_downsample
 from graspfom.grasp.annotate import AnnotatorConfig, fibonacci_views, scene_collision_labels, viewpoint_rotations
@@ -41,6 +42,7 @@ class ObjectSource:
         name, object_id: reporting (GraspNet id or -1). com: (3,) centre of mass.
         labels: GraspNet-layout dense grasp labels. sdf: the object's SDF.
         surface: (S, 3) surface samples (near-surface occupancy samples are drawn around them).
+        inside: the exact inside test of the object's mesh, for exact occupancy labels (None: the SDF labels them).
     """
 
     name: str
@@ -49,6 +51,7 @@ class ObjectSource:
     labels: Mapping[str, np.ndarray]
     sdf: SdfGrid
     surface: np.ndarray
+    inside: MeshInside | None = None
 
 
 #: ``blocked(labels, used, lp_cam, R_cam, depths)`` for the label points ``used`` (indices into the dense
@@ -78,6 +81,9 @@ class AssetData:
     def sdf(self, asset: ObjectAsset) -> SdfGrid:
         return self._get("sdf", asset, lambda: object_sdf(asset))
 
+    def inside(self, asset: ObjectAsset) -> MeshInside:
+        return self._get("inside", asset, lambda: MeshInside(asset.visual, self.sdf(asset)))
+
     def surface(self, asset: ObjectAsset) -> np.ndarray:
         return self._get("surface", asset, lambda: surface_samples(asset))
 
@@ -102,7 +108,7 @@ class AssetData:
     def source(self, asset: ObjectAsset) -> ObjectSource:
         gid = -1 if asset.graspnet_id is None else int(asset.graspnet_id)
         return ObjectSource(asset.name, gid, np.asarray(asset.com, dtype=np.float64), self.labels(asset),
-                            self.sdf(asset), self.surface(asset))
+                            self.sdf(asset), self.surface(asset), self.inside(asset))
 
 
 def _failed_labels(asset: ObjectAsset, labels: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -152,6 +158,13 @@ def _occupancy(src: ObjectSource, T_cam_obj: np.ndarray, cloud: ObjectCloud, cfg
     near = transform_points(T_cam_obj, near_obj) + rng.normal(scale=cfg.surface_sigma, size=near_obj.shape)
     samples = np.concatenate([uniform, near])
     sdf = src.sdf
+    if cfg.occupancy == "exact":
+        if src.inside is None:
+            raise ConfigError(f"occupancy='exact' needs the mesh of object {src.name!r}; this source has none "
+                              "(use occupancy='sdf')")
+        samples = samples.astype(np.float32).astype(np.float64)  # labelled as the shard stores them
+        inside = src.inside(transform_points(invert_transform(T_cam_obj), samples))
+        return samples, inside.astype(np.uint8)
     u = sdf.to_grid(transform_points(invert_transform(T_cam_obj), samples))
     in_grid = np.all((u >= 0) & (u <= np.asarray(sdf.dims) - 1), axis=1)
     inside = np.zeros(len(samples), dtype=bool)
