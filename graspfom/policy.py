@@ -143,7 +143,8 @@ class GraspFoMPolicy:
         T_world_cam = camera_pose(obs) if "T_world_cam" in obs else None
         t1 = time.perf_counter()
         preds = self.predictor.predict(observations, self._rng, with_mesh=cfg.meshes, scene_points=scene,
-                                       T_world_cam=T_world_cam)
+                                       T_world_cam=T_world_cam, depth=obs.get("depth"),
+                                       intrinsics=obs.get("intrinsics"))
         t2 = time.perf_counter()
         reasons.update({c.label: p.reason for c, p in zip(clouds, preds) if p.reason})
         meshes = {c.label: p.mesh for c, p in zip(clouds, preds) if p.mesh is not None and not p.mesh.is_empty}

@@ -203,6 +203,36 @@ def test_coarse_to_fine_meshes_match_the_dense_grid():
     assert empty[0].is_empty
 
 
+def test_meshes_are_cut_to_the_space_above_the_table_and_behind_the_observed_surface():
+    from graspfom.model.mesh import above_plane, behind_depth, extract_meshes
+
+    # A predicted ball of radius 3 cm (the cube: 0.5 · 0.12 · p̄ + centre) whose centre lies 5 mm above a tilted
+    # "table" plane (world up points towards the camera) and whose front pokes 1.5 cm out of the space behind the
+    # observed surface: the cut mesh keeps only what lies above the plane and no more than the margin in front
+    # of the surface, with flat faces on both boundaries.
+    centre, scale, r = np.array([0.02, -0.01, 0.46]), 0.12, 0.03
+    logits = lambda q, rows: 8.0 * (r / (0.5 * scale) - q.norm(dim=-1))  # (n, Q, 3) → (n, Q): one object
+    n = np.array([0.0, -np.sin(0.3), -np.cos(0.3)])  # world up in the camera frame
+    c = -(n @ centre) + 0.005  # the centre's height above the table: +5 mm
+    K = np.array([[500.0, 0, 160], [0, 500.0, 120], [0, 0, 1]])
+    D, margin = centre[2] - 0.005, 0.01  # observed surface 5 mm in front of the centre; allowed: z ≥ D − margin
+    depth = np.full((240, 320), D)
+    args = ([scale], [centre], [np.eye(3)])
+    full = extract_meshes(logits, *args, resolution=48)[0]
+    cut = extract_meshes(logits, *args, resolution=48, allowed=[above_plane(n, c), behind_depth(depth, K, margin)])[0]
+    h_full, h_cut = full.vertices @ n + c, cut.vertices @ n + c
+    voxel = scale / 48
+    assert h_full.min() < -0.02 and full.vertices[:, 2].min() < D - margin - 0.01  # the ball crosses both
+    assert h_cut.min() > -1e-6 and cut.vertices[:, 2].min() > D - margin - 1e-6
+    assert np.mean(np.abs(h_cut) < 1e-6) > 0.05 and np.mean(np.abs(cut.vertices[:, 2] - (D - margin)) < 1e-6) > 0.05
+    keep = (h_full > voxel) & (full.vertices[:, 2] > D - margin + voxel)  # well inside the allowed space: unchanged
+    d = cKDTree(cut.vertices).query(full.vertices[keep])[0]
+    assert keep.sum() > 100 and d.max() < 1e-9
+    # no depth (holes) or a point outside the image: no constraint
+    free = behind_depth(np.zeros((240, 320)), K, margin)(full.vertices)
+    assert np.all(np.isinf(free))
+
+
 def test_hand_clearance_keeps_only_grasps_free_at_that_clearance(ycb_views):
     from graspfom.grasp.approach_check import Obstacles, approach_collides
     from graspfom.model.infer import PHYSICAL_TEST_VOXEL, _scene_cloud

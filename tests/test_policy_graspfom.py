@@ -42,6 +42,28 @@ def test_predicts_ranked_camera_frame_grasps_and_meshes(tiny_checkpoint, env):
     assert {"prepare", "model"} <= set(out.timings)
 
 
+def test_meshes_stand_on_the_table_and_stay_behind_what_the_camera_sees(tiny_checkpoint, env):
+    # An untrained model's completion is anywhere; the policy's meshes are cut to the space above the table and
+    # behind the observed surface (mesh_table_cut, mesh_free_space), and reach outside it with the cuts off.
+    from graspfom.observation import camera_pose
+    from graspfom.model.mesh import behind_depth
+
+    obs, _ = env.reset(seed=2)
+    T = camera_pose(obs)
+    free = behind_depth(obs["depth"], obs["intrinsics"], 0.01)
+    reach = {}
+    for cut in ("on", "off"):
+        policy = make_policy("graspfom", {"checkpoint": tiny_checkpoint, "mesh_table_cut": cut,
+                                          "mesh_free_space": cut, "sweep_filter": "off"})
+        policy.reset(np.random.default_rng(0))
+        meshes = policy(obs).meshes
+        assert meshes
+        v = np.concatenate([m.vertices for m in meshes.values()])
+        reach[cut] = (float((v @ T[:3, :3].T + T[:3, 3])[:, 2].min()), float(free(v).min()))
+    assert reach["on"][0] > -1e-6 and reach["on"][1] > -1e-6, reach  # world z >= 0; not in front of the surface
+    assert reach["off"][0] < -0.005 or reach["off"][1] < -0.005, reach
+
+
 def test_same_stream_same_grasps(tiny_checkpoint, env):
     obs, _ = env.reset(seed=4)
     a, b = make_policy("graspfom", {"checkpoint": tiny_checkpoint}), make_policy("graspfom", {"checkpoint": tiny_checkpoint})

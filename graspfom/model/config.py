@@ -70,6 +70,14 @@ class ModelConfig:
             then densely only in the coarse cells near the level set (1: every grid point).
         mesh_refine_margin: a coarse cell is refined unless all its corner logits lie farther than this from the
             level on the same side.
+        mesh_table_cut: decoded meshes are cut at the table top (world z = 0, from the camera pose; without one
+            nothing is cut): the surface is the intersection of the predicted occupancy with the space above the
+            table, closed by a flat face where the object stands on it. Nothing rests below the table, but the
+            completion of a large object (the bowl, a box) can reach centimetres under it.
+        mesh_free_space, mesh_free_margin: decoded meshes are also cut to the space the depth image does not
+            show empty: nothing lies more than ``mesh_free_margin`` [m] in front of the observed surface
+            (:func:`graspfom.model.mesh.behind_depth`; needs the depth image and intrinsics at inference) — a
+            completion that fills a bowl's or a mug's visible cavity, or bulges towards the camera, is carved.
         width_mode: "completed" — the fingers centred on the extent between them of the observed points and of
             the object's decoded surface (its hidden back included), the width that extent plus margins,
             hypotheses wider than the hand dropped; "centred" — the same on the observed points only; "seed" —
@@ -139,6 +147,9 @@ class ModelConfig:
     mesh_resolution: int = 48
     mesh_coarse: int = 3
     mesh_refine_margin: float = 2.0
+    mesh_table_cut: bool = True
+    mesh_free_space: bool = True
+    mesh_free_margin: float = 0.01
     width_mode: str = "completed"
     view_term: str = "gravity"
     collision_hand: str = "physical"
@@ -176,7 +187,10 @@ class ModelConfig:
             raise ConfigError(f"ModelConfig.num_refine={self.num_refine} must be <= t_init + 1 = {self.t_init + 1}")
         if not 0.0 <= self.depth_min < self.depth_max:
             raise ConfigError(f"ModelConfig needs 0 <= depth_min < depth_max, got {self.depth_min}, {self.depth_max}")
-        for name in ("hand_open_margin", "hand_clearance"):
+        for name in ("mesh_table_cut", "mesh_free_space"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"ModelConfig.{name} must be a bool, got {getattr(self, name)!r}")
+        for name in ("hand_open_margin", "hand_clearance", "mesh_free_margin"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value) >= 0.0:
                 raise ConfigError(f"ModelConfig.{name} must be a length >= 0, got {value!r}")

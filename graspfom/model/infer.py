@@ -13,7 +13,8 @@ drop hypotheses whose hand contains ``collision_points`` or more observed points
 ``scene_points`` (``collision_hand``: by default the physical hand swept along its approach, tested lazily
 inside pose NMS; ``collision_filter`` switches this off), apply pose NMS and return a
 :class:`~graspfom.grasp.GraspGroup` in the camera frame, best first. Meshes of all objects are decoded in
-one batch, coarse-to-fine (:func:`graspfom.model.mesh.extract_meshes`). Bad input never raises: the object
+one batch, coarse-to-fine (:func:`graspfom.model.mesh.extract_meshes`), cut to the space above the table and
+behind what the depth image shows (``mesh_table_cut``, ``mesh_free_space``). Bad input never raises: the object
 gets an empty group and a ``reason``.
 """
 
@@ -36,7 +37,7 @@ from graspfom.model.batching import PreparedObject, collate_objects, prepare_obj
 from graspfom.model.checkpoint import load_checkpoint
 from graspfom.model.diffusion import AnchoredDiffusion
 from graspfom.meshes import surface_points
-from graspfom.model.mesh import PredictedMesh, extract_meshes
+from graspfom.model.mesh import AllowedSpace, PredictedMesh, above_plane, behind_depth, extract_meshes
 from graspfom.model.net import Encoded, GraspFoM
 from graspfom.model.prior import PriorOutput
 from graspfom.observation import voxel_first
@@ -185,7 +186,7 @@ PHYSICAL_TEST_VOXEL = 0.008
 #: weights or the anchor bank).
 INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "updater", "lambda_aff_rank", "lambda_view",
                     "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution",
-                    "mesh_coarse", "mesh_refine_margin", "width_mode", "view_term", "collision_hand",
+                    "mesh_coarse", "mesh_refine_margin", "mesh_table_cut", "mesh_free_space", "mesh_free_margin", "width_mode", "view_term", "collision_hand",
                     "hand_open_margin", "hand_pregrasp", "hand_clearance")
 
 
@@ -226,7 +227,8 @@ class GraspFoMPredictor:
 
     def predict(self, observations: Sequence[ObjectObservation], rng: np.random.Generator,
                 with_mesh: bool = False, scene_points: np.ndarray | None = None,
-                T_world_cam: np.ndarray | None = None) -> list[ObjectPrediction]:
+                T_world_cam: np.ndarray | None = None, depth: np.ndarray | None = None,
+                intrinsics: np.ndarray | None = None) -> list[ObjectPrediction]:
         """One :class:`ObjectPrediction` per observation, in order; never raises on bad data.
 
         Args:
@@ -239,6 +241,8 @@ class GraspFoMPredictor:
                 ``view_term="gravity"`` and the table plane, tested exactly for the physical collision hand
                 (scene points within :data:`~graspfom.grasp.approach_check.TABLE_BAND` of it are left to that
                 test). None: the camera-ray view term, and the table only as scene points.
+            depth, intrinsics: the view's (H, W) depth image [m] and (3, 3) K: meshes are cut to the space the
+                image does not show empty (``mesh_free_space``); None: not cut.
         """
         T_wc = None if T_world_cam is None else np.asarray(T_world_cam, dtype=np.float64)
         if T_wc is not None and scene_points is not None:
@@ -257,15 +261,20 @@ class GraspFoMPredictor:
             else:
                 prepared.append((i, prep))
         if prepared:
-            preds = self._predict_prepared(observations, prepared, rng, with_mesh, scene, T_wc)
+            allowed: list[AllowedSpace] = []
+            if self.config.mesh_table_cut and T_wc is not None:
+                allowed.append(above_plane(T_wc[2, :3], float(T_wc[2, 3])))  # world height of a camera-frame point
+            if self.config.mesh_free_space and depth is not None and intrinsics is not None:
+                allowed.append(behind_depth(depth, intrinsics, self.config.mesh_free_margin))
+            preds = self._predict_prepared(observations, prepared, rng, with_mesh, scene, T_wc, allowed)
             for (i, prep), pred in zip(prepared, preds):
                 results[i] = pred
         return [r for r in results if r is not None]
 
     @torch.no_grad()
     def _predict_prepared(self, observations: Sequence[ObjectObservation], prepared: list[tuple[int, PreparedObject]],
-                          rng: np.random.Generator, with_mesh: bool, scene: cKDTree, T_world_cam: np.ndarray | None
-                          ) -> list[ObjectPrediction]:
+                          rng: np.random.Generator, with_mesh: bool, scene: cKDTree, T_world_cam: np.ndarray | None,
+                          allowed: Sequence[AllowedSpace] = ()) -> list[ObjectPrediction]:
         cfg, t0 = self.config, time.perf_counter()
         latents = None
         if cfg.prior == "external":
@@ -284,7 +293,7 @@ class GraspFoMPredictor:
             meshes = list(extract_meshes(lambda q, rows: self.model.h_surf.query(features[rows], q),
                                          [p.scale for p in preps], [p.shift for p in preps],
                                          [p.R_cam_lat for p in preps], cfg.mesh_resolution, cfg.mesh_coarse,
-                                         cfg.mesh_refine_margin))
+                                         cfg.mesh_refine_margin, allowed=allowed))
         t_mesh = time.perf_counter() - t1
         shared = None
         if scene.n > 0 and cfg.collision_hand == "physical":

@@ -36,10 +36,73 @@ def _axis(resolution: int) -> np.ndarray:
     return (np.arange(resolution) + 0.5) / resolution * 2.0 - 1.0
 
 
-def _mesh_from_volume(volume: np.ndarray, level: float, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray
-                      ) -> PredictedMesh:
+#: Where an object may be: (M, 3) camera-frame points [m] → (M,) signed margin [m], ≥ 0 where it may (inf: no
+#: constraint). A mesh cut to it is the predicted occupancy intersected with that space (:func:`above_plane`,
+#: :func:`behind_depth`).
+AllowedSpace = Callable[[np.ndarray], np.ndarray]
+
+
+def above_plane(normal: np.ndarray, offset: float) -> AllowedSpace:
+    """The camera-frame half space normal · x + offset ≥ 0 (e.g. above the table top: the camera pose's world-z row)."""
+    n, c = np.asarray(normal, dtype=np.float64), float(offset)
+    return lambda x: x @ n + c
+
+
+def behind_depth(depth: np.ndarray, K: np.ndarray, margin: float, window: int = 5) -> AllowedSpace:
+    """The space not seen empty by the camera: a point is allowed unless it lies more than ``margin`` [m] in front of
+    the observed surface — the nearest valid depth [m] within ``window`` × ``window`` pixels of its projection (so
+    a silhouette's neighbouring pixels never carve the object's own side). Pixels without depth, points outside
+    the image or behind the camera: no constraint."""
+    from scipy.ndimage import minimum_filter1d
+
+    D = np.asarray(depth, dtype=np.float64)
+    D = np.where(D > 0, D, np.inf)
+    for axis in (0, 1):  # the window's minimum, separably
+        D = minimum_filter1d(D, size=int(window), axis=axis, mode="nearest")
+    K = np.asarray(K, dtype=np.float64)
+    h, w = D.shape
+
+    def allowed(x: np.ndarray) -> np.ndarray:
+        out = np.full(len(x), np.inf)
+        z = x[:, 2]
+        front = np.nonzero(z > 1e-6)[0]
+        u = np.rint(K[0, 0] * x[front, 0] / z[front] + K[0, 2]).astype(np.int64)
+        v = np.rint(K[1, 1] * x[front, 1] / z[front] + K[1, 2]).astype(np.int64)
+        seen = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        idx = front[seen]
+        out[idx] = z[idx] - (D[v[seen], u[seen]] - margin)  # inf where no pixel of the window has depth
+        return out
+
+    return allowed
+
+
+def _cut(volume: np.ndarray, level: float, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray,
+         allowed: Sequence[AllowedSpace]) -> np.ndarray:
+    """``volume`` intersected with every allowed space: min(logit − level, margin in voxels) + level at each voxel
+    centre, so the level set is the predicted surface inside the allowed space and that space's boundary where
+    the prediction crosses it."""
+    resolution = volume.shape[0]
+    from scipy.ndimage import binary_dilation
+
+    # the voxels inside the prediction and their 6 neighbours: every edge the level set crosses has both ends
+    # here, so evaluating the spaces nowhere else changes no vertex
+    inside = np.nonzero(binary_dilation(volume > level))
+    a = _axis(resolution)
+    centres = np.stack([a[i] for i in inside], axis=-1)
+    x = 0.5 * scale * centres @ np.asarray(R_cam_lat).T + np.asarray(shift)  # camera frame [m]
+    margin = np.min([g(x) for g in allowed], axis=0)
+    voxel = scale / resolution  # [m] per grid step (p̄ spacing 2 / resolution, half of it scale)
+    out = volume.copy()
+    out[inside] = np.minimum(volume[inside] - level, margin / voxel) + level
+    return out
+
+
+def _mesh_from_volume(volume: np.ndarray, level: float, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray,
+                      allowed: Sequence[AllowedSpace] = ()) -> PredictedMesh:
     from skimage.measure import marching_cubes  # optional dependency: scikit-image
 
+    if allowed:
+        volume = _cut(volume, level, scale, shift, R_cam_lat, allowed)
     resolution = volume.shape[0]
     padded = np.pad(volume, 1, constant_values=min(float(volume.min()), level) - 1.0)
     if not (padded.min() < level < padded.max()):
@@ -52,7 +115,8 @@ def _mesh_from_volume(volume: np.ndarray, level: float, scale: float, shift: np.
 
 @torch.no_grad()
 def extract_mesh(logits_fn: PredictedSurface, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray,
-                 resolution: int = 48, level: float = 0.0, chunk: int = 32768) -> PredictedMesh:
+                 resolution: int = 48, level: float = 0.0, chunk: int = 32768,
+                 allowed: Sequence[AllowedSpace] = ()) -> PredictedMesh:
     """Mesh of {logit > level} on the dense grid; ``logits_fn`` maps (1, Q, 3) p̄ → (1, Q) logits (one object).
 
     Returns an empty mesh when the level set does not cross the grid (nothing or everything inside).
@@ -62,7 +126,7 @@ def extract_mesh(logits_fn: PredictedSurface, scale: float, shift: np.ndarray, R
     q = torch.as_tensor(grid, dtype=torch.float32)[None]
     values = torch.cat([logits_fn(q[:, s : s + chunk]) for s in range(0, q.shape[1], chunk)], dim=1)
     volume = values[0].reshape(resolution, resolution, resolution).double().numpy()
-    return _mesh_from_volume(volume, level, scale, shift, R_cam_lat)
+    return _mesh_from_volume(volume, level, scale, shift, R_cam_lat, allowed)
 
 
 def _refine_indices(coarse_values: np.ndarray, stride: int, resolution: int, level: float, margin: float
@@ -91,18 +155,19 @@ def _refine_indices(coarse_values: np.ndarray, stride: int, resolution: int, lev
 @torch.no_grad()
 def extract_meshes(query: BatchedSurface, scales: Sequence[float], shifts: Sequence[np.ndarray],
                    rotations: Sequence[np.ndarray], resolution: int = 48, coarse: int = 3, margin: float = 2.0,
-                   level: float = 0.0) -> list[PredictedMesh]:
+                   level: float = 0.0, allowed: Sequence[AllowedSpace] = ()) -> list[PredictedMesh]:
     """Meshes of B objects coarse-to-fine (module docstring); ``query`` gives the logits of a slice of them
     (:data:`BatchedSurface`): all B at once on the coarse lattice, then one object at a time.
 
     ``scales`` (γ), ``shifts`` (β) and ``rotations`` (R_cam_lat) place each object's cube in the camera frame.
+    ``allowed``: every mesh is cut to these spaces (:data:`AllowedSpace`: above the table, not seen empty).
     """
     b = len(scales)
     if b == 0:
         return []
     if coarse <= 1:
         return [extract_mesh(lambda q, i=i: query(q, slice(i, i + 1)), scales[i], shifts[i], rotations[i],
-                             resolution, level) for i in range(b)]
+                             resolution, level, allowed=allowed) for i in range(b)]
     n_coarse = -(-(resolution - 1) // coarse) + 1  # coarse lattice reaches (or passes) the last grid index
     axis_c = (np.arange(n_coarse) * coarse + 0.5) / resolution * 2.0 - 1.0
     lattice = np.stack(np.meshgrid(axis_c, axis_c, axis_c, indexing="ij"), -1).reshape(-1, 3)
@@ -118,4 +183,4 @@ def extract_meshes(query: BatchedSurface, scales: Sequence[float], shifts: Seque
         if len(r):
             fine = query(torch.as_tensor(axis[r], dtype=torch.float32)[None], slice(i, i + 1))
             volumes[i][r[:, 0], r[:, 1], r[:, 2]] = fine[0].double().numpy()
-    return [_mesh_from_volume(volumes[i], level, scales[i], shifts[i], rotations[i]) for i in range(b)]
+    return [_mesh_from_volume(volumes[i], level, scales[i], shifts[i], rotations[i], allowed) for i in range(b)]
