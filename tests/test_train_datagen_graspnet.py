@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from benchmarks.datagen.config import DatagenConfig
+from graspfom.errors import ConfigError
 from benchmarks.datagen.graspnet import GraspNetDatagenConfig, generate_graspnet, parse_scenes
 from benchmarks.metrics.golden import SPHERES, sphere_mesh, sphere_sdf, write_golden_root
 from graspfom.grasp.annotate import AnnotatorConfig, annotate_object, scene_collision_labels
@@ -67,8 +68,10 @@ def graspnet_root(tmp_path_factory):
 
 
 def test_graspnet_images_become_training_shards(graspnet_root, tmp_path):
-    sample_cfg = DatagenConfig(min_points=40, max_points=512, num_occupancy=256)
+    sample_cfg = DatagenConfig(min_points=40, max_points=512, num_occupancy=256, occupancy="sdf")
     cfg = GraspNetDatagenConfig(scenes=(SCENE,), anns=(0, 1), sample=sample_cfg)
+    with pytest.raises(ConfigError, match="sample.occupancy must be 'sdf'"):
+        GraspNetDatagenConfig(scenes=(SCENE,), sample=DatagenConfig())
     out = generate_graspnet(graspnet_root, cfg, tmp_path / "ds", progress=False)
     ds = ObjectViewDataset(out)
     assert len(ds) == 4 and sorted(set(ds.view_ids)) == [SCENE * 256, SCENE * 256 + 1]

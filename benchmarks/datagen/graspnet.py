@@ -40,7 +40,8 @@ class GraspNetDatagenConfig:
     """Attributes: scenes (scene ids), camera ("realsense"/"kinect"), anns (annotation ids per scene),
     seed (point subsampling), sample: the per-sample settings shared with the sim generator (its
     ``label_radius``, ``min_points``, ``max_points``, ``num_occupancy``, ``surface_sigma``, ``cube_margin``,
-    ``anchor_poses``, ``preset``, ``graspness``; its scene/env fields are unused; v1 behaviour by default)."""
+    ``anchor_poses``, ``preset``, ``graspness``; its scene/env fields are unused; v1 behaviour by default;
+    ``occupancy`` must be "sdf": the dataset's SDFs label the occupancy samples)."""
 
     scenes: tuple[int, ...]
     camera: str = "realsense"
@@ -50,6 +51,10 @@ class GraspNetDatagenConfig:
 
     def __post_init__(self) -> None:
         check_choice("GraspNetDatagenConfig", "camera", self.camera, CAMERAS)
+        if self.sample.occupancy != "sdf":
+            raise ConfigError(f"GraspNetDatagenConfig.sample.occupancy must be 'sdf' (a GraspNet-1B model is read as its "
+                              f"points and its dex-net SDF, which label the occupancy samples), got "
+                              f"{self.sample.occupancy!r}")
         if not self.scenes or not self.anns:
             raise ConfigError(f"GraspNetDatagenConfig.scenes and .anns must be non-empty, got {self.scenes!r} and "
                               f"{self.anns!r}")
