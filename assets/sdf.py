@@ -194,10 +194,7 @@ class MeshInside:
     def __call__(self, points: npt.ArrayLike) -> np.ndarray:
         """(N,) bool for (N, 3) object-frame points [m]."""
         P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        u = self.sdf.to_grid(P)
-        in_grid = np.all((u >= 0) & (u <= np.asarray(self.sdf.dims) - 1), axis=1)
-        values = np.full(len(P), np.inf)
-        values[in_grid] = self.sdf.query_grid(u[in_grid])
+        values = self.sdf.query_within(P)
         inside = values < 0
         near = np.nonzero(np.abs(values) < 2.0 * self.sdf.resolution)[0]
         if len(near) == 0:

@@ -35,6 +35,14 @@ def test_upper_edge_is_clamped_and_outside_is_an_upper_bound():
     assert sdf.surface_threshold == pytest.approx(sdf.resolution * np.sqrt(2) / 2)
 
 
+def test_query_within_is_the_field_inside_the_grid_and_inf_outside():
+    sdf, a = _affine_grid()
+    u = np.array([[0.01, 0.01, 0.01], [4.99, 5.99, 6.99], [2.5, 3.1, 4.2], [5.2, 1.0, 1.0], [-0.1, 2.0, 2.0]])
+    got = sdf.query_within(sdf.to_object(u))
+    np.testing.assert_allclose(got[:3], sdf.to_object(u[:3]) @ a - 0.004, atol=1e-12)
+    assert np.all(np.isinf(got[3:]))  # beyond the last cell centre or before the first: no value
+
+
 def test_dexnet_corner_rule_matches_a_direct_sum():
     rng = np.random.default_rng(3)
     sdf = SdfGrid(rng.normal(size=(4, 5, 6)) * 0.01, np.zeros(3), 0.002)

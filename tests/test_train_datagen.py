@@ -269,10 +269,7 @@ def test_exact_occupancy_labels_see_the_mugs_wall(physical):
         sdf = object_sdf(a)
         occ_obj = transform_points(invert_transform(s.T_cam_obj), s.occ_points.astype(np.float64))
         np.testing.assert_array_equal(s.occ_labels.astype(bool), MeshInside(a.visual, sdf)(occ_obj))
-        u = sdf.to_grid(occ_obj)
-        in_grid = np.all((u >= 0) & (u <= np.asarray(sdf.dims) - 1), axis=1)
-        by_sign = np.zeros(len(u), dtype=bool)
-        by_sign[in_grid] = sdf.query_grid(u[in_grid]) < 0
+        by_sign = sdf.query_within(occ_obj) < 0
         changed = by_sign != s.occ_labels.astype(bool)
         differ[s.name] = differ.get(s.name, 0) + int(changed.sum())
         assert np.all(np.abs(sdf.query(occ_obj[changed])) < 2 * sdf.resolution)  # only near the surface

@@ -157,7 +157,6 @@ def _occupancy(src: ObjectSource, T_cam_obj: np.ndarray, cloud: ObjectCloud, cfg
     near_obj = surf[rng.integers(len(surf), size=cfg.num_occupancy - n_uniform)]
     near = transform_points(T_cam_obj, near_obj) + rng.normal(scale=cfg.surface_sigma, size=near_obj.shape)
     samples = np.concatenate([uniform, near])
-    sdf = src.sdf
     if cfg.occupancy == "exact":
         if src.inside is None:
             raise ConfigError(f"occupancy='exact' needs the mesh of object {src.name!r}; this source has none "
@@ -165,10 +164,7 @@ def _occupancy(src: ObjectSource, T_cam_obj: np.ndarray, cloud: ObjectCloud, cfg
         samples = samples.astype(np.float32).astype(np.float64)  # labelled as the shard stores them
         inside = src.inside(transform_points(invert_transform(T_cam_obj), samples))
         return samples, inside.astype(np.uint8)
-    u = sdf.to_grid(transform_points(invert_transform(T_cam_obj), samples))
-    in_grid = np.all((u >= 0) & (u <= np.asarray(sdf.dims) - 1), axis=1)
-    inside = np.zeros(len(samples), dtype=bool)
-    inside[in_grid] = sdf.query_grid(u[in_grid]) < 0
+    inside = src.sdf.query_within(transform_points(invert_transform(T_cam_obj), samples)) < 0
     return samples, inside.astype(np.uint8)
 
 

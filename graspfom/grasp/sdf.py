@@ -114,6 +114,15 @@ class SdfGrid:
         """Signed distance [m] at object-frame points (..., 3)."""
         return self.query_grid(self.to_grid(points_obj))
 
+    def query_within(self, points_obj: npt.ArrayLike) -> np.ndarray:
+        """(N,) signed distance [m] at (N, 3) object-frame points inside the grid's extent, +inf outside it (where
+        :meth:`query` extrapolates by dex-net's rules): e.g. inside = ``query_within(p) < 0``."""
+        u = self.to_grid(np.asarray(points_obj, dtype=np.float64).reshape(-1, 3))
+        within = np.all((u >= 0) & (u <= np.asarray(self.dims) - 1), axis=1)
+        out = np.full(len(u), np.inf)
+        out[within] = self.query_grid(u[within])
+        return out
+
     def _padded(self) -> np.ndarray:
         """Values with one extra zero layer on the high side of every axis (dex-net: outside corners = 0)."""
         cached = self.__dict__.get("_padded_values")

@@ -186,8 +186,8 @@ PHYSICAL_TEST_VOXEL = 0.008
 #: weights or the anchor bank).
 INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "updater", "lambda_aff_rank", "lambda_view",
                     "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution",
-                    "mesh_coarse", "mesh_refine_margin", "mesh_table_cut", "mesh_free_space", "mesh_free_margin", "width_mode", "view_term", "collision_hand",
-                    "hand_open_margin", "hand_pregrasp", "hand_clearance")
+                    "mesh_coarse", "mesh_refine_margin", "mesh_table_cut", "mesh_free_space", "mesh_free_margin",
+                    "width_mode", "view_term", "collision_hand", "hand_open_margin", "hand_pregrasp", "hand_clearance")
 
 
 class GraspFoMPredictor:

@@ -16,6 +16,7 @@ dense grid wherever the field is smooth at the coarse spacing. ``coarse=1`` eval
 
 from __future__ import annotations
 
+import functools
 from typing import Callable, Sequence
 
 import numpy as np
@@ -55,14 +56,19 @@ def behind_depth(depth: np.ndarray, K: np.ndarray, margin: float, window: int = 
     the image or behind the camera: no constraint."""
     from scipy.ndimage import minimum_filter1d
 
-    D = np.asarray(depth, dtype=np.float64)
-    D = np.where(D > 0, D, np.inf)
-    for axis in (0, 1):  # the window's minimum, separably
-        D = minimum_filter1d(D, size=int(window), axis=axis, mode="nearest")
     K = np.asarray(K, dtype=np.float64)
-    h, w = D.shape
+    raw = np.asarray(depth, dtype=np.float64)
+    h, w = raw.shape
+
+    @functools.lru_cache(maxsize=1)
+    def nearest() -> np.ndarray:  # filtered on first use: a view whose meshes are not decoded never pays for it
+        D = np.where(raw > 0, raw, np.inf)
+        for axis in (0, 1):  # the window's minimum, separably
+            D = minimum_filter1d(D, size=int(window), axis=axis, mode="nearest")
+        return D
 
     def allowed(x: np.ndarray) -> np.ndarray:
+        D = nearest()
         out = np.full(len(x), np.inf)
         z = x[:, 2]
         front = np.nonzero(z > 1e-6)[0]
@@ -81,9 +87,9 @@ def _cut(volume: np.ndarray, level: float, scale: float, shift: np.ndarray, R_ca
     """``volume`` intersected with every allowed space: min(logit − level, margin in voxels) + level at each voxel
     centre, so the level set is the predicted surface inside the allowed space and that space's boundary where
     the prediction crosses it."""
-    resolution = volume.shape[0]
     from scipy.ndimage import binary_dilation
 
+    resolution = volume.shape[0]
     # the voxels inside the prediction and their 6 neighbours: every edge the level set crosses has both ends
     # here, so evaluating the spaces nowhere else changes no vertex
     inside = np.nonzero(binary_dilation(volume > level))
