@@ -15,7 +15,7 @@ import numpy as np
 
 #: Order matters: a stream's index in this tuple is its spawn key. Append new streams at the end only,
 #: so existing streams keep their values.
-STREAM_NAMES: tuple[str, ...] = ("layout", "sensor", "physics", "policy")
+STREAM_NAMES: tuple[str, ...] = ("layout", "sensor", "physics", "policy", "occupancy")
 
 
 def _check_seed(name: str, value: int) -> int:
@@ -54,6 +54,13 @@ class EpisodeStreams:
     def generator(self, name: str) -> np.random.Generator:
         """A fresh ``numpy.random.Generator`` for stream ``name``; same inputs → same draws."""
         return np.random.default_rng(self.sequence(name))
+
+    def sub_generator(self, name: str, *key: int) -> np.random.Generator:
+        """A generator of stream ``name`` keyed further by non-negative ints (e.g. an object id): independent of
+        :meth:`generator` ``(name)`` and of every other key; same inputs → same draws."""
+        seq = self.sequence(name)
+        key = tuple(_check_seed("key", k) for k in key)
+        return np.random.default_rng(np.random.SeedSequence(entropy=seq.entropy, spawn_key=tuple(seq.spawn_key) + key))
 
     def int_seed(self, name: str) -> int:
         """A 31-bit integer seed for libraries that take ints (CoACD, torch.Generator)."""

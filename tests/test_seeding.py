@@ -33,3 +33,14 @@ def test_bad_seed_names_the_input(bad):
 def test_unknown_stream_lists_valid_ones():
     with pytest.raises(ValueError, match="layout"):
         EpisodeStreams(0).generator("noise")
+
+
+def test_sub_generators_are_keyed_reproducible_and_apart_from_their_stream():
+    s = EpisodeStreams(7, 2)
+    a, b = s.sub_generator("occupancy", 0).random(4), s.sub_generator("occupancy", 1).random(4)
+    np.testing.assert_array_equal(a, EpisodeStreams(7, 2).sub_generator("occupancy", 0).random(4))
+    assert not np.array_equal(a, b)
+    assert not np.array_equal(a, s.generator("occupancy").random(4))
+    assert not np.array_equal(a, EpisodeStreams(7, 3).sub_generator("occupancy", 0).random(4))
+    with pytest.raises(ValueError, match="key"):
+        s.sub_generator("occupancy", -1)

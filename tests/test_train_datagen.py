@@ -24,7 +24,7 @@ CFG = DatagenConfig(objects=("005_tomato_soup_can", "013_apple", "011_banana"), 
 #: global graspness), without procedural views (their labels take minutes per new shape).
 PHYSICAL = DatagenConfig(objects=("005_tomato_soup_can", "013_apple", "011_banana", "025_mug"), views=4,
                          views_per_shard=2, width=192, height=144, min_points=40, max_points=512, num_occupancy=256,
-                         label_views=60, label_points=120, procedural_fraction=0.0)
+                         label_views=60, label_points=120, procedural_fraction=0.0, thin_samples=256)
 
 
 @pytest.fixture(scope="module")
@@ -233,9 +233,9 @@ def test_pose_tests_take_the_deepest_of_equally_good_candidates():
 
 def test_pose_ties_enters_the_hash_only_when_it_differs_from_the_old_behaviour():
     # made before the field existed (and before ``occupancy``)
-    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random", occupancy="sdf")
+    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random", occupancy="sdf", thin_samples=0)
     assert wave2.params_hash() == "b4b4627ef749fee97e662315c81f161775fa979eeab57dc6ee3c3f60b2922024"
-    assert DatagenConfig(views=4000, procedural_seeds=1, occupancy="sdf").params_hash() != wave2.params_hash()
+    assert DatagenConfig(views=4000, procedural_seeds=1, occupancy="sdf", thin_samples=0).params_hash() != wave2.params_hash()
     with pytest.raises(ConfigError, match="pose_ties"):
         DatagenConfig(pose_ties="shallow")
 
@@ -244,7 +244,7 @@ def test_occupancy_labels_are_exact_by_default_and_the_old_labels_keep_their_has
     from benchmarks.datagen.sim_views import config_from_args, config_parser
 
     assert DatagenConfig().occupancy == "exact" and DatagenConfig().legacy().occupancy == "sdf"
-    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random", occupancy="sdf")
+    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random", occupancy="sdf", thin_samples=0)
     assert wave2.params_hash() == "b4b4627ef749fee97e662315c81f161775fa979eeab57dc6ee3c3f60b2922024"
     with pytest.raises(ConfigError, match="occupancy"):
         DatagenConfig(occupancy="winding")
@@ -274,6 +274,47 @@ def test_exact_occupancy_labels_see_the_mugs_wall(physical):
         differ[s.name] = differ.get(s.name, 0) + int(changed.sum())
         assert np.all(np.abs(sdf.query(occ_obj[changed])) < 2 * sdf.resolution)  # only near the surface
     assert differ.get("025_mug", 0) > 0, differ
+
+
+def test_thin_wall_samples_come_from_their_own_stream_and_fall_inside_thin_walls(physical, tmp_path):
+    # thin_samples are appended from the view's own "occupancy" stream: without them the same views give the same
+    # samples, draw for draw. At thin_sigma (2.5 mm) far more of them fall inside the mug's 3 mm wall than of the
+    # surface_sigma (1 cm) samples, which is what they are for.
+    import dataclasses
+
+    from assets import load_object_set
+    from assets.sdf import object_sdf
+
+    _, ds = physical
+    plain = ObjectViewDataset(generate(dataclasses.replace(PHYSICAL, views=2, thin_samples=0), tmp_path / "plain",
+                                       progress=False))
+    assert DatagenConfig().legacy().thin_samples == 0
+    assets = {a.name: a for a in load_object_set("ycb:seen").objects}
+    n, near_in, thin_in, near_d, thin_d = PHYSICAL.num_occupancy, [], [], [], []
+    checked = 0
+    for i in range(len(ds)):
+        s = ds[i]
+        if s.view >= 2:
+            continue
+        p = next(plain[j] for j in range(len(plain)) if plain[j].view == s.view and plain[j].name == s.name)
+        assert s.occ_points.shape == (n + PHYSICAL.thin_samples, 3) and p.occ_points.shape == (n, 3)
+        np.testing.assert_array_equal(s.occ_points[:n], p.occ_points)
+        np.testing.assert_array_equal(s.occ_labels[:n], p.occ_labels)
+        np.testing.assert_array_equal(s.points, p.points)
+        np.testing.assert_array_equal(s.pose, p.pose)
+        checked += 1
+        sdf = object_sdf(assets[s.name])
+        occ_obj = transform_points(invert_transform(s.T_cam_obj), s.occ_points.astype(np.float64))
+        near_d.append(np.abs(sdf.query(occ_obj[n // 2:n])))
+        thin_d.append(np.abs(sdf.query(occ_obj[n:])))
+        if s.name == "025_mug":
+            near_in.append(s.occ_labels[n // 2:n].mean())
+            thin_in.append(s.occ_labels[n:].mean())
+    assert checked >= 3
+    assert np.median(np.concatenate(thin_d)) < 0.5 * np.median(np.concatenate(near_d))
+    assert near_in and np.mean(thin_in) > 2 * np.mean(near_in), (thin_in, near_in)
+    with pytest.raises(ConfigError, match="thin_samples"):
+        DatagenConfig(thin_samples=-1)
 
 
 def test_failed_physical_labels_map_onto_the_dense_labels():

@@ -23,7 +23,7 @@ LEGACY_VALUES = {"label_views": 300, "label_points": 400, "scenes": ("pile",), "
                  "procedural_seeds": 6, "noise_fraction": 0.0, "camera": "cycle", "camera_jitter": 0.04,
                  "target_jitter": 0.03, "hand": "graspnet", "physical_labels": False, "graspness": "object",
                  "graspness_scale": 0.004, "pose_tests": 2, "fraction_tests": 1, "pose_ties": "random",
-                 "occupancy": "sdf"}
+                 "occupancy": "sdf", "thin_samples": 0, "thin_sigma": 0.0025}
 
 
 @dataclass(frozen=True)
@@ -66,6 +66,12 @@ class DatagenConfig:
             within two cells of it), on the float32 points the shard stores; "sdf" — the 2 mm SDF's sign
             everywhere (data sets made before this field): it reads the inside of walls thinner than a cell as
             outside — 94 % of the bowl's inside samples at ``surface_sigma`` = 1 cm, 9 % of the mug's.
+        thin_samples, thin_sigma: occupancy samples added per sample within ~``thin_sigma`` [m] of the true surface
+            (surface samples moved by N(0, thin_sigma²) per axis), after the ``num_occupancy`` above, from their own
+            stream (the ``occupancy`` stream of the view's :class:`graspfom.seeding.EpisodeStreams`, keyed by the
+            sample's index in its view): every other draw of the view is unchanged. At 1 cm only ~12 % of the near samples fall
+            inside a 3 mm wall (the bowl's, the cups'): the prior learnt such walls as empty. 0: none (data sets
+            made before these fields).
     """
 
     object_set: str = "ycb:seen"
@@ -103,12 +109,16 @@ class DatagenConfig:
     fraction_tests: int = 1
     pose_ties: str = "deeper"
     occupancy: str = "exact"
+    thin_samples: int = 1024
+    thin_sigma: float = 0.0025
 
     def __post_init__(self) -> None:
         for name in ("views", "num_objects", "cameras", "min_points", "max_points", "num_occupancy", "anchor_poses",
                      "views_per_shard", "label_views", "label_points", "procedural_seeds", "pose_tests"):
             check_int("DatagenConfig", name, getattr(self, name), minimum=1)
         check_int("DatagenConfig", "fraction_tests", self.fraction_tests, minimum=0)
+        check_int("DatagenConfig", "thin_samples", self.thin_samples, minimum=0)
+        check_number("DatagenConfig", "thin_sigma", self.thin_sigma, 0.0, 0.02)
         check_choice("DatagenConfig", "preset", self.preset, tuple(sorted(MODEL_PRESETS)))
         check_number("DatagenConfig", "label_radius", self.label_radius, 0.0, 0.1)
         for name in ("procedural_fraction", "noise_fraction"):

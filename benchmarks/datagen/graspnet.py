@@ -97,7 +97,8 @@ def image_samples(scene: GraspNetScene, ann: int, view: int, cfg: GraspNetDatage
         def blocked(labels, used, lp_cam, R, depths, coll=coll):
             return coll[used].reshape(len(used), -1)
 
-        out.append(object_sample(cloud, objects(obj_id), T_cam_obj, blocked, view, cfg.sample, model_cfg, rng))
+        out.append(object_sample(cloud, objects(obj_id), T_cam_obj, blocked, view, cfg.sample, model_cfg, rng,
+                                 index=len(out)))
     return out
 
 

@@ -19,7 +19,8 @@ object (≥ ``min_points`` pixels) becomes one sample, in the camera frame (Open
   propagation of graspness to the scene cloud); farther points get zero targets;
 - full-shape occupancy samples for the prior: half uniform in the latent cube (γ, β of
   :func:`graspfom.model.normalization_from_points`, widened by ``cube_margin``), half within
-  ~``surface_sigma`` of the true surface; inside = object SDF < 0;
+  ~``surface_sigma`` of the true surface, and ``thin_samples`` more within ~``thin_sigma`` (thin walls);
+  inside the object's mesh (``occupancy``);
 - ``anchor_poses``: up to ``anchor_poses`` valid candidate poses of the sample (K-means input).
 
 Cached by the sha256 of every parameter: a folder whose manifest has the same hash is reused and an
@@ -101,7 +102,8 @@ def view_samples(env: gym.Env, view: int, cfg: DatagenConfig, model_cfg: ModelCo
         others = other_objects_cam(assets, info["objects"], T_cam_world, slot, data) if cfg.hand == "graspnet" \
             else np.zeros((0, 3))
         judge = _judge(cfg, data, assets[slot], T_cam_obj, T_world_cam, others, obstacles, rng)
-        samples.append(object_sample(cloud, data.source(assets[slot]), T_cam_obj, judge, view, cfg, model_cfg, rng))
+        samples.append(object_sample(cloud, data.source(assets[slot]), T_cam_obj, judge, view, cfg, model_cfg, rng,
+                                     index=len(samples)))
     return samples
 
 

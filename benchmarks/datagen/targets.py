@@ -25,6 +25,7 @@ from graspfom.grasp.sdf import SdfGrid
 from graspfom.model import ModelConfig, encode_pose_targets, normalization_from_points
 from graspfom.model.targets import TargetConfig, targets_from_valid
 from graspfom.observation import ObjectCloud
+from graspfom.seeding import EpisodeStreams
 from graspfom.train.dataset import ObjectSample
 
 T = TypeVar("T")
@@ -149,7 +150,8 @@ def _candidate_rotations(labels: Mapping[str, np.ndarray], R_cam_obj: np.ndarray
 
 
 def _occupancy(src: ObjectSource, T_cam_obj: np.ndarray, cloud: ObjectCloud, cfg: DatagenConfig,
-               model_cfg: ModelConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+               model_cfg: ModelConfig, rng: np.random.Generator, view: int, index: int
+               ) -> tuple[np.ndarray, np.ndarray]:
     scale, shift = normalization_from_points(cloud.points, model_cfg)
     n_uniform = cfg.num_occupancy // 2
     uniform = shift + (rng.random((n_uniform, 3)) - 0.5) * scale * cfg.cube_margin
@@ -157,6 +159,11 @@ def _occupancy(src: ObjectSource, T_cam_obj: np.ndarray, cloud: ObjectCloud, cfg
     near_obj = surf[rng.integers(len(surf), size=cfg.num_occupancy - n_uniform)]
     near = transform_points(T_cam_obj, near_obj) + rng.normal(scale=cfg.surface_sigma, size=near_obj.shape)
     samples = np.concatenate([uniform, near])
+    if cfg.thin_samples:
+        thin_rng = EpisodeStreams(cfg.seed, view).sub_generator("occupancy", index)
+        thin_obj = surf[thin_rng.integers(len(surf), size=cfg.thin_samples)]
+        thin = transform_points(T_cam_obj, thin_obj) + thin_rng.normal(scale=cfg.thin_sigma, size=thin_obj.shape)
+        samples = np.concatenate([samples, thin])
     if cfg.occupancy == "exact":
         if src.inside is None:
             raise ConfigError(f"occupancy='exact' needs the mesh of object {src.name!r}; this source has none "
@@ -208,12 +215,14 @@ def sim_blocked(sub: Mapping[str, np.ndarray], lp_cam: np.ndarray, T_cam_obj: np
 
 
 def object_sample(cloud: ObjectCloud, src: ObjectSource, T_cam_obj: np.ndarray, blocked_fn: Blocker, view: int,
-                  cfg: DatagenConfig, model_cfg: ModelConfig, rng: np.random.Generator) -> ObjectSample:
+                  cfg: DatagenConfig, model_cfg: ModelConfig, rng: np.random.Generator, index: int = 0
+                  ) -> ObjectSample:
     """The training sample of one observed object (see :mod:`benchmarks.datagen.sim_views`).
 
     Args:
         cloud: the observed object (camera frame). src: its labels, SDF, surface and centre of mass.
         T_cam_obj: its pose (object frame) in the camera. blocked_fn: the scene test (:data:`Blocker`).
+        index: the sample's position among its view's samples (keys its ``thin_samples`` stream).
     """
     labels = src.labels
     scale = cfg.graspness_scale if cfg.graspness == "global" else None
@@ -245,7 +254,7 @@ def object_sample(cloud: ObjectCloud, src: ObjectSource, T_cam_obj: np.ndarray, 
         if cand.size:
             pick = rng.choice(cand.size, min(cfg.anchor_poses, cand.size), replace=False)
             anchors = encode_pose_targets(R[cand[pick]], depths[cand[pick]], model_cfg)
-    occ_points, occ_labels = _occupancy(src, T_cam_obj, cloud, cfg, model_cfg, rng)
+    occ_points, occ_labels = _occupancy(src, T_cam_obj, cloud, cfg, model_cfg, rng, view, index)
     return ObjectSample(points=cloud.points, normals=cloud.normals, rgb=cloud.colors, graspness=graspness,
                         quality=quality, affordance=affordance, positive=positive, pose=pose, occ_points=occ_points,
                         occ_labels=occ_labels, anchor_poses=anchors, view=view,
