@@ -193,12 +193,26 @@ class MeshInside:
 
     def __call__(self, points: npt.ArrayLike) -> np.ndarray:
         """(N,) bool for (N, 3) object-frame points [m]."""
+        return self._classify(points)[0]
+
+    def grown(self, points: npt.ArrayLike, by: float) -> np.ndarray:
+        """(N,) bool: inside the mesh grown by ``by`` [m] — inside it, or closer than ``by`` to its surface (exact,
+        the closest triangle's distance; ``by`` below two SDF cells, where that distance is computed)."""
+        if not 0.0 <= by < 2.0 * self.sdf.resolution:
+            raise ValueError(f"MeshInside.grown: by must be in [0, {2.0 * self.sdf.resolution}) m (two SDF cells), "
+                             f"got {by!r}")
+        inside, distance = self._classify(points)
+        return inside | (distance < by)
+
+    def _classify(self, points: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) inside and (N,) distance [m] to the surface: exact within two SDF cells of it, the SDF's magnitude
+        (≥ about two cells) farther out, +inf outside the grid."""
         P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         values = self.sdf.query_within(P)
-        inside = values < 0
-        near = np.nonzero(np.abs(values) < 2.0 * self.sdf.resolution)[0]
+        inside, distance = values < 0, np.abs(values)
+        near = np.nonzero(distance < 2.0 * self.sdf.resolution)[0]
         if len(near) == 0:
-            return inside
+            return inside, distance
         tri, _, mesh_faces, ring, (samples, sample_face), centroids = self._index
         x, rows = P[near], np.arange(len(near))
         _, nn = samples.query(x, k=self.neighbours)
@@ -209,10 +223,12 @@ class MeshInside:
         best = faces[rows, np.argmin(d, axis=1)]
         faces = np.concatenate([faces, ring[mesh_faces[best]].reshape(len(near), -1)], axis=1)
         d, side = self._planes(x, faces)  # with every triangle at the best one's corners (its edges, vertices)
-        through = d <= d.min(axis=1, keepdims=True) + 1e-12  # the closest triangle, or all through its edge/vertex
+        closest = d.min(axis=1, keepdims=True)
+        through = d <= closest + 1e-12  # the closest triangle, or all through its edge/vertex
         pick = np.argmax(np.where(through, np.abs(side), -1.0), axis=1)
         inside[near] = side[rows, pick] < 0
-        return inside
+        distance[near] = closest[:, 0]
+        return inside, distance
 
 
 def inside_mesh(points: npt.ArrayLike, mesh: MeshData, sdf: SdfGrid) -> np.ndarray:

@@ -92,3 +92,31 @@ def test_inside_mesh_sees_walls_thinner_than_the_sdf_grid():
     far = np.abs(np.linalg.norm(np.maximum(d, 0), axis=1) + np.minimum(d.max(axis=1), 0)) > 1e-5
     got = inside_mesh(p, MeshData(np.asarray(box.vertices), np.asarray(box.faces)), compute_sdf(box))
     np.testing.assert_array_equal(got[far], inside[far])
+
+
+def test_a_grown_mesh_holds_every_point_closer_than_the_growth_to_its_surface():
+    # MeshInside.grown: inside, or nearer to the surface than `by` — against the analytic distance to a box and to
+    # the 1.5 mm tube (whose wall it must thicken from both sides).
+    from assets.sdf import MeshInside
+
+    rng = np.random.default_rng(1)
+    box = trimesh.creation.box((0.05, 0.08, 0.12))
+    test = MeshInside(MeshData(np.asarray(box.vertices), np.asarray(box.faces)), compute_sdf(box))
+    p = rng.uniform(-0.035, 0.035, (4000, 3)) * [1, 1.4, 2]
+    d = np.abs(p) - [0.025, 0.04, 0.06]
+    dist = np.where(np.all(d < 0, axis=1), 0.0, np.linalg.norm(np.maximum(d, 0), axis=1))  # 0 inside
+    by = 0.0025
+    clear = np.abs(dist - by) > 1e-6
+    np.testing.assert_array_equal(test.grown(p, by)[clear], (dist < by)[clear])
+    assert ((dist > 0) & (dist < by)).sum() > 50  # outside, within reach: now inside
+    r_in, r_out, h = 0.030, 0.0315, 0.06
+    tube = trimesh.creation.annulus(r_min=r_in, r_max=r_out, height=h, sections=256)
+    test = MeshInside(MeshData(np.asarray(tube.vertices), np.asarray(tube.faces)), compute_sdf(tube))
+    r = rng.uniform(r_in - 0.005, r_out + 0.005, 3000)
+    ang, z = rng.uniform(0, 2 * np.pi, 3000), rng.uniform(-0.02, 0.02, 3000)
+    q = np.stack([r * np.cos(ang), r * np.sin(ang), z], axis=1)
+    radial = np.maximum(r_in - r, 0) + np.maximum(r - r_out, 0)  # |z| < h/2 - 1 cm: the side walls only
+    clear = np.abs(radial - by) > 1e-4  # the 256-gon lies within 3 µm of the circles
+    np.testing.assert_array_equal(test.grown(q, by)[clear], (radial < by)[clear])
+    with pytest.raises(ValueError, match="by must be"):
+        test.grown(q, 0.01)

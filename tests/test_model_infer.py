@@ -203,6 +203,24 @@ def test_coarse_to_fine_meshes_match_the_dense_grid():
     assert empty[0].is_empty
 
 
+def test_a_grown_field_is_meshed_back_to_the_object():
+    from graspfom.model.mesh import extract_meshes, vertex_normals
+
+    # A model trained on objects grown by δ (ModelConfig.occupancy_dilation) predicts a ball of radius r + δ; its
+    # mesh, shrunk by δ along the vertex normals, lies on the ball of radius r (to the marching-cubes error).
+    centre, scale, r, grow = np.array([0.0, 0.01, 0.5]), 0.12, 0.03, 0.0025
+    logits = lambda q, rows: 8.0 * ((r + grow) / (0.5 * scale) - q.norm(dim=-1))
+    args = ([scale], [centre], [np.eye(3)])
+    grown = extract_meshes(logits, *args, resolution=48)[0]
+    back = extract_meshes(logits, *args, resolution=48, shrink=grow)[0]
+    radius = lambda m: np.linalg.norm(m.vertices - centre, axis=1)
+    assert abs(radius(grown).mean() - (r + grow)) < 3e-4
+    assert abs(radius(back).mean() - r) < 3e-4 and radius(back).std() < 3e-4
+    np.testing.assert_array_equal(back.faces, grown.faces)
+    n = vertex_normals(grown.vertices, grown.faces)  # outward: along the radius
+    assert np.all(np.einsum("ij,ij->i", n, (grown.vertices - centre) / radius(grown)[:, None]) > 0.95)
+
+
 def test_meshes_are_cut_to_the_space_above_the_table_and_behind_the_observed_surface():
     from graspfom.model.mesh import above_plane, behind_depth, extract_meshes
 

@@ -317,6 +317,35 @@ def test_thin_wall_samples_come_from_their_own_stream_and_fall_inside_thin_walls
         DatagenConfig(thin_samples=-1)
 
 
+def test_grown_occupancy_labels_hold_the_samples_near_the_surface(physical, tmp_path):
+    # occupancy_dilation relabels the same samples against the object grown by it: the labels of the plain set
+    # where the samples lie farther than that from the surface, inside wherever they lie nearer.
+    import dataclasses
+
+    from assets import load_object_set
+    from assets.sdf import MeshInside, object_sdf
+
+    _, ds = physical
+    grow = 0.002
+    grown = ObjectViewDataset(generate(dataclasses.replace(PHYSICAL, views=1, occupancy_dilation=grow),
+                                       tmp_path / "grown", progress=False))
+    assert DatagenConfig().legacy().occupancy_dilation == 0.0
+    assets = {a.name: a for a in load_object_set("ycb:seen").objects}
+    flipped = 0
+    for j in range(len(grown)):
+        g = grown[j]
+        p = next(ds[i] for i in range(len(ds)) if ds[i].view == g.view and ds[i].name == g.name)
+        np.testing.assert_array_equal(g.occ_points, p.occ_points)
+        test = MeshInside(assets[g.name].visual, object_sdf(assets[g.name]))
+        occ_obj = transform_points(invert_transform(g.T_cam_obj), g.occ_points.astype(np.float64))
+        np.testing.assert_array_equal(g.occ_labels.astype(bool), test.grown(occ_obj, grow))
+        assert np.all(g.occ_labels >= p.occ_labels)  # grown: nothing inside becomes outside
+        flipped += int((g.occ_labels != p.occ_labels).sum())
+    assert flipped > 0
+    with pytest.raises(ConfigError, match="occupancy_dilation"):
+        DatagenConfig(occupancy_dilation=0.01)
+
+
 def test_failed_physical_labels_map_onto_the_dense_labels():
     from assets import load_object_set
     from assets.physical_labels import PhysicalLabels

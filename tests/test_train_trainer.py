@@ -212,3 +212,24 @@ def test_warm_start_begins_at_the_init_weights_and_anchors_and_refuses_another_c
     with pytest.raises(CheckpointError, match="num_anchors"):
         train(_config(dataset_dir, tmp_path / "other", 1, init=str(tmp_path / "base" / "model.pt"),
                       model={"num_anchors": 4}))
+
+
+def test_a_model_learns_the_occupancy_its_data_labels_grown_objects_and_fine_tunes_onto_it(dataset_dir, tmp_path):
+    # Data labelled against objects grown by 2 mm (DatagenConfig.occupancy_dilation) train only a model that
+    # knows it (its meshes are shrunk back); a fine-tune from a model of the objects themselves is allowed.
+    import shutil
+
+    grown = tmp_path / "grown"
+    shutil.copytree(dataset_dir, grown)
+    manifest = json.loads((grown / "manifest.json").read_text())
+    manifest["params"] = {**manifest["params"], "occupancy_dilation": 0.002}
+    (grown / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ConfigError, match="occupancy_dilation"):
+        train(_config(grown, tmp_path / "plain", 1))
+    train(_config(dataset_dir, tmp_path / "base", 1))
+    train(_config(grown, tmp_path / "fine", 1, init=str(tmp_path / "base" / "model.pt"),
+                  model={"occupancy_dilation": 0.002}))
+    fine, _ = load_checkpoint(tmp_path / "fine" / "model.pt")
+    assert fine.config.occupancy_dilation == 0.002
+    with pytest.raises(ConfigError, match="occupancy_dilation"):
+        train(_config(dataset_dir, tmp_path / "back", 1, model={"occupancy_dilation": 0.002}))

@@ -23,7 +23,8 @@ LEGACY_VALUES = {"label_views": 300, "label_points": 400, "scenes": ("pile",), "
                  "procedural_seeds": 6, "noise_fraction": 0.0, "camera": "cycle", "camera_jitter": 0.04,
                  "target_jitter": 0.03, "hand": "graspnet", "physical_labels": False, "graspness": "object",
                  "graspness_scale": 0.004, "pose_tests": 2, "fraction_tests": 1, "pose_ties": "random",
-                 "occupancy": "sdf", "thin_samples": 0, "thin_sigma": 0.0025}
+                 "occupancy": "sdf", "thin_samples": 0, "thin_sigma": 0.0025,
+                 "occupancy_dilation": 0.0}
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,11 @@ class DatagenConfig:
             sample's index in its view): every other draw of the view is unchanged. At 1 cm only ~12 % of the near samples fall
             inside a 3 mm wall (the bowl's, the cups'): the prior learnt such walls as empty. 0: none (data sets
             made before these fields).
+        occupancy_dilation: the occupancy samples are labelled against the object grown by this much [m] — inside
+            it or closer than this to its surface (``occupancy="exact"``: the closest triangle's distance; "sdf": the
+            SDF below it). A wall thinner than the latent resolves (the bowl's 1 mm in its ~25 cm cube) is learnt
+            as empty; grown by 2 mm it is 5 mm thick. The model trained on it must shrink its meshes back by the
+            same amount (``ModelConfig.occupancy_dilation``; the trainer refuses a mismatch). 0: the object itself.
     """
 
     object_set: str = "ycb:seen"
@@ -111,6 +117,7 @@ class DatagenConfig:
     occupancy: str = "exact"
     thin_samples: int = 1024
     thin_sigma: float = 0.0025
+    occupancy_dilation: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("views", "num_objects", "cameras", "min_points", "max_points", "num_occupancy", "anchor_poses",
@@ -119,6 +126,7 @@ class DatagenConfig:
         check_int("DatagenConfig", "fraction_tests", self.fraction_tests, minimum=0)
         check_int("DatagenConfig", "thin_samples", self.thin_samples, minimum=0)
         check_number("DatagenConfig", "thin_sigma", self.thin_sigma, 0.0, 0.02)
+        check_number("DatagenConfig", "occupancy_dilation", self.occupancy_dilation, 0.0, 0.004, low_inclusive=True)
         check_choice("DatagenConfig", "preset", self.preset, tuple(sorted(MODEL_PRESETS)))
         check_number("DatagenConfig", "label_radius", self.label_radius, 0.0, 0.1)
         for name in ("procedural_fraction", "noise_fraction"):

@@ -169,9 +169,10 @@ def _occupancy(src: ObjectSource, T_cam_obj: np.ndarray, cloud: ObjectCloud, cfg
             raise ConfigError(f"occupancy='exact' needs the mesh of object {src.name!r}; this source has none "
                               "(use occupancy='sdf')")
         samples = samples.astype(np.float32).astype(np.float64)  # labelled as the shard stores them
-        inside = src.inside(transform_points(invert_transform(T_cam_obj), samples))
+        obj = transform_points(invert_transform(T_cam_obj), samples)
+        inside = src.inside.grown(obj, cfg.occupancy_dilation) if cfg.occupancy_dilation else src.inside(obj)
         return samples, inside.astype(np.uint8)
-    inside = src.sdf.query_within(transform_points(invert_transform(T_cam_obj), samples)) < 0
+    inside = src.sdf.query_within(transform_points(invert_transform(T_cam_obj), samples)) < cfg.occupancy_dilation
     return samples, inside.astype(np.uint8)
 
 

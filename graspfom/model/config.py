@@ -78,6 +78,11 @@ class ModelConfig:
             show empty: nothing lies more than ``mesh_free_margin`` [m] in front of the observed surface
             (:func:`graspfom.model.mesh.behind_depth`; needs the depth image and intrinsics at inference) — a
             completion that fills a bowl's or a mug's visible cavity, or bulges towards the camera, is carved.
+        occupancy_dilation: the occupancy the model is trained to predict is the object grown by this much [m]
+            (its data's ``DatagenConfig.occupancy_dilation``, which the trainer checks): thin walls become thick
+            enough for the latent. Decoded meshes are moved back inward by it along their vertex normals (and the
+            table cut lowered by it, so that they still stand on the table). A training field, not an inference
+            one. 0: the object itself (checkpoints made before this field).
         width_mode: "completed" — the fingers centred on the extent between them of the observed points and of
             the object's decoded surface (its hidden back included), the width that extent plus margins,
             hypotheses wider than the hand dropped; "centred" — the same on the observed points only; "seed" —
@@ -150,6 +155,7 @@ class ModelConfig:
     mesh_table_cut: bool = True
     mesh_free_space: bool = True
     mesh_free_margin: float = 0.01
+    occupancy_dilation: float = 0.0
     width_mode: str = "completed"
     view_term: str = "gravity"
     collision_hand: str = "physical"
@@ -190,7 +196,7 @@ class ModelConfig:
         for name in ("mesh_table_cut", "mesh_free_space"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"ModelConfig.{name} must be a bool, got {getattr(self, name)!r}")
-        for name in ("hand_open_margin", "hand_clearance", "mesh_free_margin"):
+        for name in ("hand_open_margin", "hand_clearance", "mesh_free_margin", "occupancy_dilation"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value) >= 0.0:
                 raise ConfigError(f"ModelConfig.{name} must be a length >= 0, got {value!r}")

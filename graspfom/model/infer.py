@@ -263,7 +263,8 @@ class GraspFoMPredictor:
         if prepared:
             allowed: list[AllowedSpace] = []
             if self.config.mesh_table_cut and T_wc is not None:
-                allowed.append(above_plane(T_wc[2, :3], float(T_wc[2, 3])))  # world height of a camera-frame point
+                # world height of a camera-frame point; a grown field's mesh shrinks back onto the table
+                allowed.append(above_plane(T_wc[2, :3], float(T_wc[2, 3]) + self.config.occupancy_dilation))
             if self.config.mesh_free_space and depth is not None and intrinsics is not None:
                 allowed.append(behind_depth(depth, intrinsics, self.config.mesh_free_margin))
             preds = self._predict_prepared(observations, prepared, rng, with_mesh, scene, T_wc, allowed)
@@ -293,7 +294,7 @@ class GraspFoMPredictor:
             meshes = list(extract_meshes(lambda q, rows: self.model.h_surf.query(features[rows], q),
                                          [p.scale for p in preps], [p.shift for p in preps],
                                          [p.R_cam_lat for p in preps], cfg.mesh_resolution, cfg.mesh_coarse,
-                                         cfg.mesh_refine_margin, allowed=allowed))
+                                         cfg.mesh_refine_margin, allowed=allowed, shrink=cfg.occupancy_dilation))
         t_mesh = time.perf_counter() - t1
         shared = None
         if scene.n > 0 and cfg.collision_hand == "physical":

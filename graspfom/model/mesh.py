@@ -103,8 +103,18 @@ def _cut(volume: np.ndarray, level: float, scale: float, shift: np.ndarray, R_ca
     return out
 
 
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V, 3) unit area-weighted normals of a mesh with outward winding (zero for a vertex in no face)."""
+    tri = vertices[faces]
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length: twice the area
+    n = np.zeros_like(vertices)
+    for corner in range(3):
+        np.add.at(n, faces[:, corner], fn)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
 def _mesh_from_volume(volume: np.ndarray, level: float, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray,
-                      allowed: Sequence[AllowedSpace] = ()) -> PredictedMesh:
+                      allowed: Sequence[AllowedSpace] = (), shrink: float = 0.0) -> PredictedMesh:
     from skimage.measure import marching_cubes  # optional dependency: scikit-image
 
     if allowed:
@@ -116,14 +126,18 @@ def _mesh_from_volume(volume: np.ndarray, level: float, scale: float, shift: np.
     verts, faces, _, _ = marching_cubes(padded, level=level, spacing=(2.0 / resolution,) * 3)
     p_bar = verts + (_axis(resolution)[0] - 2.0 / resolution)  # padded index j ↔ voxel centre axis[j − 1]
     vertices = 0.5 * scale * p_bar @ np.asarray(R_cam_lat).T + np.asarray(shift)
-    return PredictedMesh(vertices=vertices, faces=faces[:, ::-1].astype(np.int64).copy())
+    faces = faces[:, ::-1].astype(np.int64).copy()
+    if shrink:
+        vertices = vertices - shrink * vertex_normals(vertices, faces)
+    return PredictedMesh(vertices=vertices, faces=faces)
 
 
 @torch.no_grad()
 def extract_mesh(logits_fn: PredictedSurface, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray,
                  resolution: int = 48, level: float = 0.0, chunk: int = 32768,
-                 allowed: Sequence[AllowedSpace] = ()) -> PredictedMesh:
+                 allowed: Sequence[AllowedSpace] = (), shrink: float = 0.0) -> PredictedMesh:
     """Mesh of {logit > level} on the dense grid; ``logits_fn`` maps (1, Q, 3) p̄ → (1, Q) logits (one object).
+    ``shrink`` [m]: the vertices are moved inward by it along their normals (a field of the object grown by it).
 
     Returns an empty mesh when the level set does not cross the grid (nothing or everything inside).
     """
@@ -132,7 +146,7 @@ def extract_mesh(logits_fn: PredictedSurface, scale: float, shift: np.ndarray, R
     q = torch.as_tensor(grid, dtype=torch.float32)[None]
     values = torch.cat([logits_fn(q[:, s : s + chunk]) for s in range(0, q.shape[1], chunk)], dim=1)
     volume = values[0].reshape(resolution, resolution, resolution).double().numpy()
-    return _mesh_from_volume(volume, level, scale, shift, R_cam_lat, allowed)
+    return _mesh_from_volume(volume, level, scale, shift, R_cam_lat, allowed, shrink)
 
 
 def _refine_indices(coarse_values: np.ndarray, stride: int, resolution: int, level: float, margin: float
@@ -161,19 +175,21 @@ def _refine_indices(coarse_values: np.ndarray, stride: int, resolution: int, lev
 @torch.no_grad()
 def extract_meshes(query: BatchedSurface, scales: Sequence[float], shifts: Sequence[np.ndarray],
                    rotations: Sequence[np.ndarray], resolution: int = 48, coarse: int = 3, margin: float = 2.0,
-                   level: float = 0.0, allowed: Sequence[AllowedSpace] = ()) -> list[PredictedMesh]:
+                   level: float = 0.0, allowed: Sequence[AllowedSpace] = (), shrink: float = 0.0
+                   ) -> list[PredictedMesh]:
     """Meshes of B objects coarse-to-fine (module docstring); ``query`` gives the logits of a slice of them
     (:data:`BatchedSurface`): all B at once on the coarse lattice, then one object at a time.
 
     ``scales`` (γ), ``shifts`` (β) and ``rotations`` (R_cam_lat) place each object's cube in the camera frame.
     ``allowed``: every mesh is cut to these spaces (:data:`AllowedSpace`: above the table, not seen empty).
+    ``shrink`` [m]: vertices moved inward by it along their normals (a field of the objects grown by it).
     """
     b = len(scales)
     if b == 0:
         return []
     if coarse <= 1:
         return [extract_mesh(lambda q, i=i: query(q, slice(i, i + 1)), scales[i], shifts[i], rotations[i],
-                             resolution, level, allowed=allowed) for i in range(b)]
+                             resolution, level, allowed=allowed, shrink=shrink) for i in range(b)]
     n_coarse = -(-(resolution - 1) // coarse) + 1  # coarse lattice reaches (or passes) the last grid index
     axis_c = (np.arange(n_coarse) * coarse + 0.5) / resolution * 2.0 - 1.0
     lattice = np.stack(np.meshgrid(axis_c, axis_c, axis_c, indexing="ij"), -1).reshape(-1, 3)
@@ -189,4 +205,5 @@ def extract_meshes(query: BatchedSurface, scales: Sequence[float], shifts: Seque
         if len(r):
             fine = query(torch.as_tensor(axis[r], dtype=torch.float32)[None], slice(i, i + 1))
             volumes[i][r[:, 0], r[:, 1], r[:, 2]] = fine[0].double().numpy()
-    return [_mesh_from_volume(volumes[i], level, scales[i], shifts[i], rotations[i], allowed) for i in range(b)]
+    return [_mesh_from_volume(volumes[i], level, scales[i], shifts[i], rotations[i], allowed, shrink)
+            for i in range(b)]

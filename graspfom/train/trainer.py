@@ -16,7 +16,7 @@ import hashlib
 import json
 import resource
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -149,6 +149,13 @@ def _log(out: Path, record: dict[str, Any]) -> None:
         f.write(line + "\n")
 
 
+def data_occupancy_dilation(manifest: dict[str, Any]) -> float:
+    """How much [m] a data set's occupancy labels grow the objects (``DatagenConfig.occupancy_dilation``; a GraspNet
+    set's ``sample`` settings; 0 when its parameters do not name it: made before the field)."""
+    params = dict(manifest.get("params", {}))
+    return float(params.get("occupancy_dilation", dict(params.get("sample", {})).get("occupancy_dilation", 0.0)))
+
+
 def train(cfg: TrainConfig, resume: bool = False) -> TrainResult:
     """Runs (or resumes) a training run; see the module docstring."""
     # -- setup
@@ -168,6 +175,11 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainResult:
                           f"{cfg.val_fraction} of its views")
     # -- model, anchors, optimiser
     model_cfg = cfg.model_config()
+    grown = data_occupancy_dilation(dataset.manifest)
+    if grown != model_cfg.occupancy_dilation:
+        raise ConfigError(f"dataset {cfg.data} labels its occupancy samples against the objects grown by {grown} m "
+                          f"(occupancy_dilation); the model's ModelConfig.occupancy_dilation is "
+                          f"{model_cfg.occupancy_dilation}: pass --model occupancy_dilation={grown}")
     start, metrics = 0, {}
     opt_state = None
     if resume and ckpt_path.exists():
@@ -179,7 +191,11 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainResult:
         start, metrics, opt_state = int(raw["step"]), dict(raw.get("metrics", {})), raw.get("opt")
     elif cfg.init:
         torch.manual_seed(cfg.seed)
-        model, _ = load_checkpoint(cfg.init, expected_config=model_cfg)  # a refused config names the fields
+        # a fine-tune may change what the occupancy field stands for (occupancy_dilation), not the network
+        init_grown = float(dict(read_checkpoint(cfg.init)["config"]).get("occupancy_dilation", 0.0))
+        init_cfg = replace(model_cfg, occupancy_dilation=init_grown)
+        model, _ = load_checkpoint(cfg.init, expected_config=init_cfg)  # a refused config names the fields
+        model.config = model_cfg
     else:
         torch.manual_seed(cfg.seed)
         model = GraspFoM(model_cfg)
