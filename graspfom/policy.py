@@ -66,7 +66,8 @@ class GraspFoMPolicyConfig:
     border_objects: also grasp objects whose mask touches the image border (cut off, so their extent and
         hidden back are unknown); by default they get no grasps and a reason.
     preset: a ``graspfom.model.MODEL_PRESETS`` name the checkpoint must have been trained with: a checkpoint
-        whose config differs is refused, naming each differing field (None: any config).
+        whose config differs is refused, naming each differing field (None: any config; the fields its data
+        decided, ``graspfom.model.DATA_FIELDS``, are not compared).
     model: inference-time ModelConfig overrides (``graspfom.model.infer.INFERENCE_FIELDS``).
     """
 
@@ -94,7 +95,7 @@ class GraspFoMPolicy:
     name = "graspfom"
 
     def __init__(self, config: GraspFoMPolicyConfig | None = None) -> None:
-        from graspfom.model import MODEL_PRESETS, load_checkpoint
+        from graspfom.model import DATA_FIELDS, MODEL_PRESETS, load_checkpoint
         from graspfom.model.infer import GraspFoMPredictor
 
         self.config = config or GraspFoMPolicyConfig()
@@ -106,7 +107,8 @@ class GraspFoMPolicy:
         preset = self.config.preset
         if preset is not None and preset not in MODEL_PRESETS:
             raise ValueError(f"GraspFoMPolicyConfig.preset {preset!r} is not a model preset; known: {sorted(MODEL_PRESETS)}")
-        model, _ = load_checkpoint(path, expected_config=MODEL_PRESETS[preset] if preset else None)
+        model, _ = load_checkpoint(path, expected_config=MODEL_PRESETS[preset] if preset else None,
+                                   ignore=DATA_FIELDS)  # what the data decided is no part of the preset
         self.predictor = GraspFoMPredictor(model, overrides=self.config.model)
         self._rng = np.random.default_rng(0)
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from graspfom.model import MODEL_PRESETS, load_checkpoint
+from graspfom.model import DATA_FIELDS, MODEL_PRESETS, load_checkpoint
 from graspfom.policy import SHIPPED_CHECKPOINT, GraspFoMPolicy, GraspFoMPolicyConfig
 
 HELD_OUT_SEED = 1000
@@ -18,7 +18,7 @@ VIEWS = (0, 1)
 def test_shipped_checkpoint_loads_with_its_provenance():
     assert SHIPPED_CHECKPOINT.exists(), f"{SHIPPED_CHECKPOINT} is missing; see assets/data/checkpoints/MODEL_CARD.md"
     assert SHIPPED_CHECKPOINT.stat().st_size < 20 * 2**20
-    model, ckpt = load_checkpoint(SHIPPED_CHECKPOINT, expected_config=MODEL_PRESETS["gfom-S"])
+    model, ckpt = load_checkpoint(SHIPPED_CHECKPOINT, expected_config=MODEL_PRESETS["gfom-S"], ignore=DATA_FIELDS)
     assert len(ckpt["data_hash"]) == 64 and ckpt["step"] > 0 and "opt" not in ckpt
     assert torch.isfinite(model.anchors).all() and model.anchors.shape == (MODEL_PRESETS["gfom-S"].num_anchors, 7)
     assert np.isfinite(ckpt["metrics"]["train_total"]) and np.isfinite(ckpt["metrics"]["val_total"])

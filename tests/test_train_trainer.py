@@ -19,7 +19,7 @@ import trimesh
 
 from graspfom.errors import ConfigError
 from graspfom.grasp import look_rotation, make_transform
-from graspfom.model import MODEL_PRESETS, load_checkpoint
+from graspfom.model import DATA_FIELDS, MODEL_PRESETS, load_checkpoint
 from graspfom.model.synthetic import analytic_view
 from graspfom.train import (
     DatasetError,
@@ -214,9 +214,10 @@ def test_warm_start_begins_at_the_init_weights_and_anchors_and_refuses_another_c
                       model={"num_anchors": 4}))
 
 
-def test_a_model_learns_the_occupancy_its_data_labels_grown_objects_and_fine_tunes_onto_it(dataset_dir, tmp_path):
-    # Data labelled against objects grown by 2 mm (DatagenConfig.occupancy_dilation) train only a model that
-    # knows it (its meshes are shrunk back); a fine-tune from a model of the objects themselves is allowed.
+def test_a_model_learns_the_occupancy_its_data_label_and_a_fine_tune_may_change_it(dataset_dir, tmp_path):
+    # Data labelled against objects grown by 2 mm (DatagenConfig.occupancy_dilation) make a model whose meshes
+    # are shrunk back by 2 mm, also as a fine-tune of a model of the objects themselves; a model config that says
+    # otherwise is refused, naming the field.
     import shutil
 
     grown = tmp_path / "grown"
@@ -224,12 +225,10 @@ def test_a_model_learns_the_occupancy_its_data_labels_grown_objects_and_fine_tun
     manifest = json.loads((grown / "manifest.json").read_text())
     manifest["params"] = {**manifest["params"], "occupancy_dilation": 0.002}
     (grown / "manifest.json").write_text(json.dumps(manifest))
-    with pytest.raises(ConfigError, match="occupancy_dilation"):
-        train(_config(grown, tmp_path / "plain", 1))
     train(_config(dataset_dir, tmp_path / "base", 1))
-    train(_config(grown, tmp_path / "fine", 1, init=str(tmp_path / "base" / "model.pt"),
-                  model={"occupancy_dilation": 0.002}))
-    fine, _ = load_checkpoint(tmp_path / "fine" / "model.pt")
+    assert load_checkpoint(tmp_path / "base" / "model.pt")[0].config.occupancy_dilation == 0.0
+    train(_config(grown, tmp_path / "fine", 1, init=str(tmp_path / "base" / "model.pt")))
+    fine, _ = load_checkpoint(tmp_path / "fine" / "model.pt", expected_config=TINY, ignore=DATA_FIELDS)
     assert fine.config.occupancy_dilation == 0.002
     with pytest.raises(ConfigError, match="occupancy_dilation"):
-        train(_config(dataset_dir, tmp_path / "back", 1, model={"occupancy_dilation": 0.002}))
+        train(_config(grown, tmp_path / "bad", 1, model={"occupancy_dilation": 0.0}))

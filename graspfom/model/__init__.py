@@ -14,7 +14,7 @@ from graspfom.model.anchors import (
 )
 from graspfom.model.batching import PreparedObject, collate_objects, normals_from_point_map, prepare_object
 from graspfom.model.checkpoint import FORMAT_VERSION, CheckpointError, load_checkpoint, save_checkpoint
-from graspfom.model.config import MODEL_ALIASES, MODEL_PRESETS, ModelConfig
+from graspfom.model.config import DATA_FIELDS, MODEL_ALIASES, MODEL_PRESETS, ModelConfig
 from graspfom.model.diffusion import AnchoredDiffusion
 from graspfom.model.infer import GraspFoMPredictor, ObjectObservation, ObjectPrediction
 from graspfom.model.losses import LOSS_NAMES, LossTerms, TargetBatch, collate_targets, graspfom_losses
@@ -32,7 +32,7 @@ from graspfom.model.sam3d import LatentCache, PriorUnavailable, Sam3dPrior
 from graspfom.model.targets import PointTargets, TargetConfig, targets_from_candidates
 
 __all__ = [
-    "FORMAT_VERSION", "LOSS_NAMES", "MODEL_ALIASES", "MODEL_PRESETS", "POSE_DIM", "AnchoredDiffusion", "BuiltinPrior", "CheckpointError",
+    "DATA_FIELDS", "FORMAT_VERSION", "LOSS_NAMES", "MODEL_ALIASES", "MODEL_PRESETS", "POSE_DIM", "AnchoredDiffusion", "BuiltinPrior", "CheckpointError",
     "CompletionPrior", "Encoded", "GraspFoM", "GraspFoMPredictor", "LatentCache", "LossTerms", "ModelConfig",
     "ObjectBatch", "ObjectObservation", "ObjectPrediction", "OccupancyDecoder", "PointTargets", "PredictedMesh",
     "PreparedObject", "Prior", "PriorOutput", "PriorUnavailable", "Sam3dPrior", "TargetBatch", "TargetConfig",

@@ -75,13 +75,14 @@ def read_checkpoint(path: str | os.PathLike[str]) -> dict[str, Any]:
     return ckpt
 
 
-def load_checkpoint(path: str | os.PathLike[str], expected_config: ModelConfig | None = None
-                    ) -> tuple[GraspFoM, dict[str, Any]]:
+def load_checkpoint(path: str | os.PathLike[str], expected_config: ModelConfig | None = None,
+                    ignore: tuple[str, ...] = ()) -> tuple[GraspFoM, dict[str, Any]]:
     """Builds the model from a checkpoint; returns it (eval mode) and the checkpoint dict.
 
     Raises:
-        CheckpointError: missing/corrupt file or field, a config that differs from ``expected_config``
-            (the message lists each differing field), or weights that do not fit the config.
+        CheckpointError: missing/corrupt file or field, a config that differs from ``expected_config`` in a
+            field not named in ``ignore`` (the message lists each differing field), or weights that do not fit
+            the config.
     """
     ckpt = read_checkpoint(path)
     try:
@@ -89,7 +90,7 @@ def load_checkpoint(path: str | os.PathLike[str], expected_config: ModelConfig |
     except (TypeError, ValueError) as err:
         raise CheckpointError(f"checkpoint {path} field `config` is invalid: {err}") from err
     if expected_config is not None:
-        diff = config_differences(expected_config, config)
+        diff = config_differences(expected_config, config, ignore)
         if diff:
             text = ", ".join(f"{k}: expected {a!r}, checkpoint has {b!r}" for k, (a, b) in diff.items())
             raise CheckpointError(f"checkpoint {path} was trained with another config ({text})")

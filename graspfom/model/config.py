@@ -81,8 +81,9 @@ class ModelConfig:
         occupancy_dilation: the occupancy the model is trained to predict is the object grown by this much [m]
             (its data's ``DatagenConfig.occupancy_dilation``, which the trainer checks): thin walls become thick
             enough for the latent. Decoded meshes are moved back inward by it along their vertex normals (and the
-            table cut lowered by it, so that they still stand on the table). A training field, not an inference
-            one. 0: the object itself (checkpoints made before this field).
+            table cut lowered by it, so that they still stand on the table). Set by the trainer from the data (a
+            :data:`DATA_FIELDS` field, not a preset's or an inference one). 0: the object itself (checkpoints made
+            before this field).
         width_mode: "completed" — the fingers centred on the extent between them of the observed points and of
             the object's decoded surface (its hidden back included), the width that extent plus margins,
             hypotheses wider than the hand dropped; "centred" — the same on the observed points only; "seed" —
@@ -236,7 +237,12 @@ MODEL_PRESETS: dict[str, ModelConfig] = {
 }
 
 
-def config_differences(a: ModelConfig, b: ModelConfig) -> dict[str, tuple[Any, Any]]:
-    """Fields whose values differ, ``{name: (a_value, b_value)}``."""
+#: ModelConfig fields that the training data decide, not a preset (the trainer takes them from the data set): a
+#: checkpoint "has a preset" when it differs from it in these at most.
+DATA_FIELDS = ("occupancy_dilation",)
+
+
+def config_differences(a: ModelConfig, b: ModelConfig, ignore: tuple[str, ...] = ()) -> dict[str, tuple[Any, Any]]:
+    """Fields whose values differ, ``{name: (a_value, b_value)}``, but those named in ``ignore``."""
     return {f.name: (getattr(a, f.name), getattr(b, f.name)) for f in fields(a)
-            if getattr(a, f.name) != getattr(b, f.name)}
+            if f.name not in ignore and getattr(a, f.name) != getattr(b, f.name)}

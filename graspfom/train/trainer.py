@@ -27,6 +27,7 @@ from torch.nn.parallel import DistributedDataParallel
 
 from graspfom.errors import ConfigError
 from graspfom.model import (
+    DATA_FIELDS,
     AnchoredDiffusion,
     GraspFoM,
     ObjectBatch,
@@ -175,11 +176,12 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainResult:
                           f"{cfg.val_fraction} of its views")
     # -- model, anchors, optimiser
     model_cfg = cfg.model_config()
-    grown = data_occupancy_dilation(dataset.manifest)
-    if grown != model_cfg.occupancy_dilation:
-        raise ConfigError(f"dataset {cfg.data} labels its occupancy samples against the objects grown by {grown} m "
-                          f"(occupancy_dilation); the model's ModelConfig.occupancy_dilation is "
-                          f"{model_cfg.occupancy_dilation}: pass --model occupancy_dilation={grown}")
+    grown = data_occupancy_dilation(dataset.manifest)  # the data decide what the occupancy field stands for
+    if "occupancy_dilation" in cfg.model and float(cfg.model["occupancy_dilation"]) != grown:
+        raise ConfigError(f"TrainConfig.model occupancy_dilation={cfg.model['occupancy_dilation']} but dataset "
+                          f"{cfg.data} labels its occupancy samples against the objects grown by {grown} m "
+                          "(its DatagenConfig.occupancy_dilation); leave the field out to take the data's")
+    model_cfg = replace(model_cfg, occupancy_dilation=grown)
     start, metrics = 0, {}
     opt_state = None
     if resume and ckpt_path.exists():
@@ -191,10 +193,8 @@ def train(cfg: TrainConfig, resume: bool = False) -> TrainResult:
         start, metrics, opt_state = int(raw["step"]), dict(raw.get("metrics", {})), raw.get("opt")
     elif cfg.init:
         torch.manual_seed(cfg.seed)
-        # a fine-tune may change what the occupancy field stands for (occupancy_dilation), not the network
-        init_grown = float(dict(read_checkpoint(cfg.init)["config"]).get("occupancy_dilation", 0.0))
-        init_cfg = replace(model_cfg, occupancy_dilation=init_grown)
-        model, _ = load_checkpoint(cfg.init, expected_config=init_cfg)  # a refused config names the fields
+        # a fine-tune may change what the occupancy field stands for (the data's fields), not the network
+        model, _ = load_checkpoint(cfg.init, expected_config=model_cfg, ignore=DATA_FIELDS)  # names what differs
         model.config = model_cfg
     else:
         torch.manual_seed(cfg.seed)
