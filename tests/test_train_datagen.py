@@ -24,7 +24,8 @@ CFG = DatagenConfig(objects=("005_tomato_soup_can", "013_apple", "011_banana"), 
 #: global graspness), without procedural views (their labels take minutes per new shape).
 PHYSICAL = DatagenConfig(objects=("005_tomato_soup_can", "013_apple", "011_banana", "025_mug"), views=4,
                          views_per_shard=2, width=192, height=144, min_points=40, max_points=512, num_occupancy=256,
-                         label_views=60, label_points=120, procedural_fraction=0.0, thin_samples=256)
+                         label_views=60, label_points=120, procedural_fraction=0.0, thin_samples=256,
+                         occupancy_dilation=0.0)  # the labels of the object itself (grown: its own test)
 
 
 @pytest.fixture(scope="module")
@@ -233,9 +234,11 @@ def test_pose_tests_take_the_deepest_of_equally_good_candidates():
 
 def test_pose_ties_enters_the_hash_only_when_it_differs_from_the_old_behaviour():
     # made before the field existed (and before ``occupancy``)
-    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random", occupancy="sdf", thin_samples=0)
+    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random", occupancy="sdf", thin_samples=0,
+                          occupancy_dilation=0.0)
     assert wave2.params_hash() == "b4b4627ef749fee97e662315c81f161775fa979eeab57dc6ee3c3f60b2922024"
-    assert DatagenConfig(views=4000, procedural_seeds=1, occupancy="sdf", thin_samples=0).params_hash() != wave2.params_hash()
+    assert DatagenConfig(views=4000, procedural_seeds=1, occupancy="sdf", thin_samples=0,
+                         occupancy_dilation=0.0).params_hash() != wave2.params_hash()
     with pytest.raises(ConfigError, match="pose_ties"):
         DatagenConfig(pose_ties="shallow")
 
@@ -244,7 +247,8 @@ def test_occupancy_labels_are_exact_by_default_and_the_old_labels_keep_their_has
     from benchmarks.datagen.sim_views import config_from_args, config_parser
 
     assert DatagenConfig().occupancy == "exact" and DatagenConfig().legacy().occupancy == "sdf"
-    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random", occupancy="sdf", thin_samples=0)
+    wave2 = DatagenConfig(views=4000, procedural_seeds=1, pose_ties="random", occupancy="sdf", thin_samples=0,
+                          occupancy_dilation=0.0)
     assert wave2.params_hash() == "b4b4627ef749fee97e662315c81f161775fa979eeab57dc6ee3c3f60b2922024"
     with pytest.raises(ConfigError, match="occupancy"):
         DatagenConfig(occupancy="winding")
@@ -326,7 +330,8 @@ def test_grown_occupancy_labels_hold_the_samples_near_the_surface(physical, tmp_
     from assets.sdf import MeshInside, object_sdf
 
     _, ds = physical
-    grow = 0.002
+    grow = DatagenConfig().occupancy_dilation  # the default
+    assert grow == 0.0025
     grown = ObjectViewDataset(generate(dataclasses.replace(PHYSICAL, views=1, occupancy_dilation=grow),
                                        tmp_path / "grown", progress=False))
     assert DatagenConfig().legacy().occupancy_dilation == 0.0

@@ -76,8 +76,9 @@ class DatagenConfig:
         occupancy_dilation: the occupancy samples are labelled against the object grown by this much [m] — inside
             it or closer than this to its surface (``occupancy="exact"``: the closest triangle's distance; "sdf": the
             SDF below it). A wall thinner than the latent resolves (the bowl's 1 mm in its ~25 cm cube) is learnt
-            as empty; grown by 2 mm it is 5 mm thick. The model trained on it must shrink its meshes back by the
-            same amount (``ModelConfig.occupancy_dilation``; the trainer refuses a mismatch). 0: the object itself.
+            as empty; grown by 2.5 mm it is 6 mm thick. The model trained on it shrinks its meshes back by the same
+            amount (``ModelConfig.occupancy_dilation``, which the trainer takes from the data). 0: the object
+            itself (data sets made before this field).
     """
 
     object_set: str = "ycb:seen"
@@ -117,7 +118,7 @@ class DatagenConfig:
     occupancy: str = "exact"
     thin_samples: int = 1024
     thin_sigma: float = 0.0025
-    occupancy_dilation: float = 0.0
+    occupancy_dilation: float = 0.0025
 
     def __post_init__(self) -> None:
         for name in ("views", "num_objects", "cameras", "min_points", "max_points", "num_occupancy", "anchor_poses",
