@@ -15,7 +15,7 @@ model reads latents from :class:`graspfom.model.LatentCache`). Cached like :mod:
 from __future__ import annotations
 
 import argparse
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +39,8 @@ GRASPNET_DATAGEN_VERSION = "graspnet-datagen-v1"
 class GraspNetDatagenConfig:
     """Attributes: scenes (scene ids), camera ("realsense"/"kinect"), anns (annotation ids per scene),
     seed (point subsampling), sample: the per-sample settings shared with the sim generator (its
-    ``label_radius``, ``min_points``, ``max_points``, ``num_occupancy``, ``surface_sigma``, ``cube_margin``,
+    ``label_radius``, ``min_points``, ``max_points``, ``num_occupancy``, ``surface_sigma``, ``thin_samples``,
+    ``thin_sigma``, ``occupancy_dilation`` (the SDF below it), ``cube_margin``,
     ``anchor_poses``, ``preset``, ``graspness``; its scene/env fields are unused; v1 behaviour by default;
     ``occupancy`` must be "sdf": the dataset's SDFs label the occupancy samples)."""
 
@@ -86,6 +87,7 @@ def image_samples(scene: GraspNetScene, ann: int, view: int, cfg: GraspNetDatage
            "intrinsics": scene.intrinsics}
     rng = EpisodeStreams(cfg.seed, view).policy
     model_cfg = MODEL_PRESETS[cfg.sample.preset]
+    sample_cfg = replace(cfg.sample, seed=cfg.seed)  # the thin-wall samples' stream: the view's, as ``rng``
     out = []
     for cloud in object_clouds(obs, min_points=cfg.sample.min_points, max_points=cfg.sample.max_points, rng=rng):
         obj_id = cloud.label - 1
@@ -97,7 +99,7 @@ def image_samples(scene: GraspNetScene, ann: int, view: int, cfg: GraspNetDatage
         def blocked(labels, used, lp_cam, R, depths, coll=coll):
             return coll[used].reshape(len(used), -1)
 
-        out.append(object_sample(cloud, objects(obj_id), T_cam_obj, blocked, view, cfg.sample, model_cfg, rng,
+        out.append(object_sample(cloud, objects(obj_id), T_cam_obj, blocked, view, sample_cfg, model_cfg, rng,
                                  index=len(out)))
     return out
 
