@@ -2,7 +2,9 @@
 
 The occupancy logits are evaluated on a ``resolution``³ grid of voxel-centre samples over the latent
 cube p̄ ∈ [-1, 1]³, the zero level set is extracted with scikit-image's ``marching_cubes`` and the
-vertices are mapped back with p = β + (γ / 2) R_cam_lat p̄. 3D Gaussian output is out of scope.
+vertices are mapped back with p = β + (γ / 2) R_cam_lat p̄. A model trained on the objects grown by δ
+(``ModelConfig.occupancy_dilation``) has its vertices moved back inward by δ along their normals (``shrink``).
+3D Gaussian output is out of scope.
 
 :func:`extract_meshes` does it for a batch of objects coarse-to-fine: the logits on every ``coarse``-th
 grid point first (one batched query for all objects), then every grid point of the coarse cells whose
