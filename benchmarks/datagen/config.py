@@ -70,9 +70,9 @@ class DatagenConfig:
         thin_samples, thin_sigma: occupancy samples added per sample within ~``thin_sigma`` [m] of the true surface
             (surface samples moved by N(0, thin_sigma²) per axis), after the ``num_occupancy`` above, from their own
             stream (the ``occupancy`` stream of the view's :class:`graspfom.seeding.EpisodeStreams`, keyed by the
-            sample's index in its view): every other draw of the view is unchanged. At 1 cm only ~12 % of the near samples fall
-            inside a 3 mm wall (the bowl's, the cups'): the prior learnt such walls as empty. 0: none (data sets
-            made before these fields).
+            sample's index in its view): every other draw of the view is unchanged. At 1 cm only ~12 % of the near
+            samples fall inside a 3 mm wall (the bowl's, the cups'): the prior learnt such walls as empty. 0: none
+            (data sets made before these fields).
         occupancy_dilation: the occupancy samples are labelled against the object grown by this much [m] — inside
             it or closer than this to its surface (``occupancy="exact"``: the closest triangle's distance; "sdf": the
             SDF below it). A wall thinner than the latent resolves (the bowl's 1 mm in its ~25 cm cube) is learnt

@@ -53,8 +53,8 @@ class GraspNetDatagenConfig:
     def __post_init__(self) -> None:
         check_choice("GraspNetDatagenConfig", "camera", self.camera, CAMERAS)
         if self.sample.occupancy != "sdf":
-            raise ConfigError(f"GraspNetDatagenConfig.sample.occupancy must be 'sdf' (a GraspNet-1B model is read as its "
-                              f"points and its dex-net SDF, which label the occupancy samples), got "
+            raise ConfigError(f"GraspNetDatagenConfig.sample.occupancy must be 'sdf' (a GraspNet-1B model is read as "
+                              f"its points and its dex-net SDF, which label the occupancy samples), got "
                               f"{self.sample.occupancy!r}")
         if not self.scenes or not self.anns:
             raise ConfigError(f"GraspNetDatagenConfig.scenes and .anns must be non-empty, got {self.scenes!r} and "

@@ -149,28 +149,32 @@ def _candidate_rotations(labels: Mapping[str, np.ndarray], R_cam_obj: np.ndarray
     return np.repeat(R_cam_obj @ R, n_depths, axis=0), np.tile(depths, n_views * n_angles)
 
 
+def _near_surface(surface: np.ndarray, T_cam_obj: np.ndarray, n: int, sigma: float, rng: np.random.Generator
+                  ) -> np.ndarray:
+    """(n, 3) camera-frame points: ``surface`` samples (object frame) drawn with replacement, moved by N(0, sigma²)
+    per axis [m]."""
+    picked = surface[rng.integers(len(surface), size=n)]
+    return transform_points(T_cam_obj, picked) + rng.normal(scale=sigma, size=picked.shape)
+
+
 def _occupancy(src: ObjectSource, T_cam_obj: np.ndarray, cloud: ObjectCloud, cfg: DatagenConfig,
                model_cfg: ModelConfig, rng: np.random.Generator, view: int, index: int
                ) -> tuple[np.ndarray, np.ndarray]:
     scale, shift = normalization_from_points(cloud.points, model_cfg)
     n_uniform = cfg.num_occupancy // 2
     uniform = shift + (rng.random((n_uniform, 3)) - 0.5) * scale * cfg.cube_margin
-    surf = src.surface
-    near_obj = surf[rng.integers(len(surf), size=cfg.num_occupancy - n_uniform)]
-    near = transform_points(T_cam_obj, near_obj) + rng.normal(scale=cfg.surface_sigma, size=near_obj.shape)
+    near = _near_surface(src.surface, T_cam_obj, cfg.num_occupancy - n_uniform, cfg.surface_sigma, rng)
     samples = np.concatenate([uniform, near])
     if cfg.thin_samples:
         thin_rng = EpisodeStreams(cfg.seed, view).sub_generator("occupancy", index)
-        thin_obj = surf[thin_rng.integers(len(surf), size=cfg.thin_samples)]
-        thin = transform_points(T_cam_obj, thin_obj) + thin_rng.normal(scale=cfg.thin_sigma, size=thin_obj.shape)
-        samples = np.concatenate([samples, thin])
+        samples = np.concatenate([samples, _near_surface(src.surface, T_cam_obj, cfg.thin_samples, cfg.thin_sigma,
+                                                         thin_rng)])
     if cfg.occupancy == "exact":
         if src.inside is None:
             raise ConfigError(f"occupancy='exact' needs the mesh of object {src.name!r}; this source has none "
                               "(use occupancy='sdf')")
         samples = samples.astype(np.float32).astype(np.float64)  # labelled as the shard stores them
-        obj = transform_points(invert_transform(T_cam_obj), samples)
-        inside = src.inside.grown(obj, cfg.occupancy_dilation) if cfg.occupancy_dilation else src.inside(obj)
+        inside = src.inside.grown(transform_points(invert_transform(T_cam_obj), samples), cfg.occupancy_dilation)
         return samples, inside.astype(np.uint8)
     inside = src.sdf.query_within(transform_points(invert_transform(T_cam_obj), samples)) < cfg.occupancy_dilation
     return samples, inside.astype(np.uint8)
