@@ -23,6 +23,18 @@ def empty_mesh() -> PredictedMesh:
     return PredictedMesh(vertices=np.zeros((0, 3)), faces=np.zeros((0, 3), dtype=np.int64))
 
 
+def volume_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(3,) centre of mass of a closed, consistently wound triangle mesh of uniform density (signed tetrahedra
+    from the origin), in the vertices' frame; the mean vertex when the mesh encloses no volume."""
+    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces, dtype=np.int64)]
+    if len(tri) == 0:
+        raise ValueError("volume_centroid needs a mesh with at least one face, got 0 faces")
+    vol = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])) / 6.0
+    if abs(vol.sum()) < 1e-15:
+        return tri.reshape(-1, 3).mean(axis=0)
+    return (vol[:, None] * tri.sum(axis=1) / 4.0).sum(axis=0) / vol.sum()
+
+
 def surface_points(mesh: PredictedMesh) -> np.ndarray:
     """(V + F, 3) points on the mesh's surface (its frame, metres): the vertices and the face centroids.
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from graspfom.meshes import volume_centroid
 from graspfom.model import ModelConfig, targets_from_candidates
 from graspfom.model.synthetic import (
     antipodal_candidates,
-    center_of_mass,
     occupancy_samples,
     ray_hits,
     render_partial_view,
@@ -64,7 +64,7 @@ def test_occupancy_labels_match_the_box():
     pts, labels = occupancy_samples(v, f, 0.15, np.array([0.0, 0.0, 0.5]), 2000, np.random.default_rng(0))
     inside = np.all(np.abs(pts - [0.0, 0.0, 0.5]) < EXT / 2, axis=1)
     assert np.mean(labels == inside) > 0.995 and 0.1 < labels.mean() < 0.9
-    assert np.allclose(center_of_mass(v, f), [0.0, 0.0, 0.5])
+    assert np.allclose(volume_centroid(v, f), [0.0, 0.0, 0.5])
 
 
 def test_targets_follow_their_definitions():
@@ -72,7 +72,7 @@ def test_targets_follow_their_definitions():
     pts, nrm, _ = render_partial_view(v, f, K_CAM, (60, 80))
     R, d, mu, free, _ = antipodal_candidates(v, f, pts, nrm, num_angles=6, depths=(0.01, 0.03))
     occ_p, occ_l = np.zeros((4, 3)), np.zeros(4)
-    t = targets_from_candidates(pts, R, d, mu, free, center_of_mass(v, f), occ_p, occ_l, CFG)
+    t = targets_from_candidates(pts, R, d, mu, free, volume_centroid(v, f), occ_p, occ_l, CFG)
     assert np.all((t.graspness >= 0) & (t.graspness <= 1)) and np.isclose(t.graspness.max(), 1.0)
     assert np.all(t.quality[t.positive] > 0) and np.all(t.quality[~t.positive] == 0)
     assert np.all(np.abs(t.pose) <= 1.0) and np.all(t.pose[~t.positive] == 0)

@@ -11,7 +11,7 @@ import pytest
 
 import graspfom  # noqa: F401
 from benchmarks.policies import make_policy
-from benchmarks.policies.approach_filter import ApproachFilter, ApproachFilterConfig, split_filter_overrides
+from benchmarks.policies.approach_filter import ApproachFilter, ApproachFilterConfig, mesh_levers, split_filter_overrides
 from graspfom.errors import ConfigError
 from graspfom.grasp import GraspGroup, invert_transform, look_rotation
 from graspfom.grasp.approach_check import Obstacles, approach_collides, off_table
@@ -417,3 +417,27 @@ def test_an_object_in_a_bowl_makes_the_bowl_its_carrier_and_the_bowls_grasps_go_
     assert out.scores[0] == 0.6 and 0 < out.scores[1] < 0.6
     alone = carriers_last(grasps, [Obstacles(bowl), Obstacles(beside)], np.eye(4), 0.01, 0.5)
     np.testing.assert_allclose(alone.array, grasps.array)  # nothing in the bowl: the order stays
+
+
+def test_lever_scale_ranks_an_off_centre_grasp_below_one_through_the_centre_of_mass(cracker_box):
+    obs, sim, v = cracker_box
+    T_wc, T_cw = camera_pose(obs), invert_transform(camera_pose(obs))
+    box = PredictedMesh(v @ T_cw[:3, :3].T + T_cw[:3, 3], np.asarray(sim.objects[0].visual.faces))
+    com = sim.object_pose(0)[:3, :3] @ sim.objects[0].com + sim.object_pose(0)[:3, 3]
+    # Top-down grasps closing along world x, one through the centre of mass, one 6 cm off it along y.
+    t = np.stack([com, com + [0.0, 0.06, 0.0]])
+    world = GraspGroup.from_poses(np.stack([R_DOWN, R_DOWN]), t, [0.05, 0.05], depths=[0.0, 0.0],
+                                  scores=[0.5, 0.9], object_ids=[0, 0])
+    grasps = world.transformed(T_cw)
+    lever = mesh_levers(world, {1: box}, T_wc)
+    np.testing.assert_allclose(lever, [0.0, 0.06], atol=1e-3)  # the mesh's centroid is the object's CoM
+    assert np.isnan(mesh_levers(world, {2: box}, T_wc)).all()  # another object's mesh says nothing
+    flt = ApproachFilter(Fixed(grasps), dataclasses.replace(AS_PROPOSED, reach_weight=0.0, lever_scale=0.02), FLOATING)
+    ranked, _ = flt.rank(grasps, T_wc, {1: box})
+    np.testing.assert_allclose(ranked.translations[0], grasps.translations[0])  # the centred grasp first
+    np.testing.assert_allclose(ranked.scores, [0.5 * np.exp(-lever[0] / 0.02), 0.9 * np.exp(-3.0)], rtol=1e-6)
+    plain, _ = ApproachFilter(Fixed(grasps), dataclasses.replace(AS_PROPOSED, reach_weight=0.0), FLOATING).rank(
+        grasps, T_wc, {1: box})
+    np.testing.assert_allclose(plain.array, grasps.array[::-1])  # off: the policy's scores decide
+    no_mesh, _ = flt.rank(grasps, T_wc, {})
+    np.testing.assert_allclose(no_mesh.array, grasps.array[::-1])  # no mesh: scores unchanged

@@ -12,7 +12,11 @@ The wrapper, in order:
    and grasps beyond its hard limit (a wrist farther from the shoulder than the arm extends) are
    dropped; the list is re-ranked by the new scores, which the returned rows carry. ``max_tilt_deg``
    optionally also drops approaches farther than that from world −z (off by default; it was the old
-   fixed 50° cut, :data:`MAX_APPROACH_TILT_DEG`, which the oracle keeps).
+   fixed 50° cut, :data:`MAX_APPROACH_TILT_DEG`, which the oracle keeps). With ``lever_scale`` each grasp's
+   score is also multiplied by exp(−lever / ``lever_scale``), the lever of the object's weight about the
+   closing axis (:func:`graspfom.grasp.lever.gravity_lever`) with the centre of mass of the policy's
+   predicted mesh of the object (``PolicyOutput.meshes``, uniform density): an off-centre grasp on a heavy
+   box is held against turning only by the pads' friction. Grasps on objects without a mesh keep their score.
 2. **table**: the swept hand reaching below the table top (world z = 0) by more than ``table_clearance``
    is dropped (exact plane test, :func:`graspfom.grasp.approach_check.approach_below_plane`).
 3. **scene**: best first, in batches, until ``max_grasps`` survive or ``candidates`` were tested: the
@@ -65,8 +69,10 @@ from graspfom.errors import ConfigError
 from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup
 from graspfom.grasp.approach_check import (Obstacles, approach_below_plane, approach_collides, closing_box,
                                            off_table)
+from graspfom.grasp.lever import gravity_lever
 from graspfom.grasp.reach import PANDA_REACH, ReachModel
-from graspfom.meshes import surface_points
+from graspfom.grasp.transforms import transform_points
+from graspfom.meshes import PredictedMesh, surface_points, volume_centroid
 from graspfom.observation import camera_pose, labelled_scene_points, voxel_first
 from graspfom.policy import Policy, PolicyOutput
 from graspfom.validation import check_int, check_number
@@ -145,6 +151,8 @@ class ApproachFilterConfig:
         82.5 %, cleared −0.0 points [−2.7, +2.5]; off by default.
     carry_fraction: the share of an object's observed points inside another's xy hull that makes that one its
         carrier.
+    lever_scale: step 1, scores are multiplied by exp(−lever / ``lever_scale``) [m], the lever taken about the
+        centre of mass of the object's predicted mesh; None: off.
     """
 
     reach_weight: float = 1.0
@@ -168,6 +176,7 @@ class ApproachFilterConfig:
     plan_checks: int = 8
     carriers_last: bool = False
     carry_fraction: float = 0.5
+    lever_scale: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("candidates", "max_grasps", "min_points", "mesh_min_points", "stride"):
@@ -186,6 +195,8 @@ class ApproachFilterConfig:
         check_number("ApproachFilterConfig", "mesh_tolerance", self.mesh_tolerance, 0.0, 0.004, low_inclusive=True,
                      high_inclusive=True)
         check_number("ApproachFilterConfig", "carry_fraction", self.carry_fraction, 0.0, 1.0, high_inclusive=True)
+        if self.lever_scale is not None:
+            check_number("ApproachFilterConfig", "lever_scale", self.lever_scale, 0.0, 1.0, high_inclusive=True)
         for name in ("meshes", "single_object", "carriers_last"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"ApproachFilterConfig.{name} must be a bool, got {getattr(self, name)!r}")
@@ -229,14 +240,19 @@ class ApproachFilter:
         self.inner.reset(rng)
         self.repeats.reset()
 
-    def rank(self, grasps: GraspGroup, T_world_cam: np.ndarray) -> tuple[GraspGroup, dict[str, int]]:
+    def rank(self, grasps: GraspGroup, T_world_cam: np.ndarray, meshes: Mapping[int, PredictedMesh] | None = None
+             ) -> tuple[GraspGroup, dict[str, int]]:
         """Steps 1–2 of the module docstring: the re-scored, re-ranked grasps that pass the reach, tilt and
-        table tests (camera frame), and how many each test dropped."""
+        table tests (camera frame), and how many each test dropped. ``meshes``: mask label → the policy's
+        predicted mesh (camera frame), for ``lever_scale``."""
         cfg = self.config
         world = grasps.transformed(T_world_cam)
         keep = np.ones(len(grasps), dtype=bool)
         dropped = {}
         scores = grasps.scores.copy()
+        if cfg.lever_scale is not None and meshes:
+            lever = mesh_levers(world, meshes, T_world_cam)
+            scores = scores * np.where(np.isnan(lever), 1.0, np.exp(-np.nan_to_num(lever) / cfg.lever_scale))
         if self.reach is not None:
             p = self.reach.probability(world)
             out_of_reach = self.reach.certainly_unreachable(world)
@@ -363,7 +379,7 @@ class ApproachFilter:
         t0 = time.perf_counter()
         cfg = self.config
         T_world_cam = camera_pose(obs)
-        ranked, dropped = self.rank(out.grasps, T_world_cam)
+        ranked, dropped = self.rank(out.grasps, T_world_cam, out.meshes)
         kept = np.zeros(0, dtype=np.int64)
         if len(ranked):  # the clouds are only needed when some grasp passed the first tests
             cloud, labels = labelled_scene_points(obs, stride=cfg.stride)
@@ -395,6 +411,21 @@ class ApproachFilter:
         reasons = dict(out.reasons)
         reasons[0] = f"approach filter: none of the {len(out.grasps)} proposed grasps is executable ({why})"
         return replace(out, grasps=GraspGroup(), reasons=reasons, timings=timings)
+
+
+def mesh_levers(grasps: GraspGroup, meshes: Mapping[int, PredictedMesh], T_world_cam: np.ndarray) -> np.ndarray:
+    """(N,) gravity lever [m] of each grasp (world frame) about the centre of mass of its object's predicted
+    mesh (mask label = object id + 1; camera frame, uniform density); NaN where the object has no mesh."""
+    lever = np.full(len(grasps), np.nan)
+    ids = grasps.object_ids.astype(np.int64)
+    for oid in np.unique(ids):
+        mesh = meshes.get(int(oid) + 1)
+        if mesh is None or mesh.is_empty:
+            continue
+        com = transform_points(T_world_cam, volume_centroid(mesh.vertices, mesh.faces)[None])[0]
+        rows = np.nonzero(ids == oid)[0]
+        lever[rows] = gravity_lever(grasps[rows], com)
+    return lever
 
 
 def object_obstacles(points: np.ndarray, labels: np.ndarray, voxel: float) -> list[Obstacles]:

@@ -48,6 +48,7 @@ from graspfom.errors import ConfigError
 from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup, invert_transform, rotation_angle_between, transform_points
 from graspfom.grasp.annotate import labels_to_grasps
 from graspfom.grasp.approach_check import approach_below_plane, approach_collides
+from graspfom.grasp.lever import gravity_lever
 from graspfom.observation import camera_pose
 from graspfom.policy import PolicyOutput
 
@@ -144,15 +145,9 @@ class OracleCandidates:
 
 
 def gravity_torque(grasps: GraspGroup, com_world: np.ndarray, mass: float) -> np.ndarray:
-    """(N,) |torque| [N m] of the object's weight about each grasp's closing axis through its contact centre.
-
-    Contact centre: the grasp origin moved ``depth`` along the approach (where the label's contacts lie).
-    """
-    centre = grasps.translations + grasps.depths[:, None] * grasps.approaches
-    lever = np.asarray(com_world, dtype=np.float64)[None] - centre
-    weight = np.array([0.0, 0.0, -mass * GRAVITY])
-    closing = grasps.rotations[:, :, 1]
-    return np.abs(np.einsum("nj,nj->n", np.cross(lever, weight), closing))
+    """(N,) |torque| [N m] of the object's weight about each grasp's closing axis through its contact centre
+    (:func:`graspfom.grasp.lever.gravity_lever` times the weight)."""
+    return gravity_lever(grasps, com_world) * mass * GRAVITY
 
 
 def _same_pose(A: np.ndarray, B: np.ndarray) -> bool:

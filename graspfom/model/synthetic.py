@@ -22,6 +22,7 @@ import numpy.typing as npt
 
 from graspfom.grasp.gripper import DEFAULT_GRIPPER, GripperGeometry
 from graspfom.grasp.rotations import look_rotation
+from graspfom.meshes import volume_centroid
 from graspfom.model.anchors import encode_pose_targets
 from graspfom.model.batching import PreparedObject, prepare_object
 from graspfom.model.config import ModelConfig
@@ -69,15 +70,6 @@ def face_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]
     n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), _EPS)
-
-
-def center_of_mass(vertices: npt.ArrayLike, faces: npt.ArrayLike) -> np.ndarray:
-    """(3,) centre of mass of a closed, consistently wound mesh of uniform density (signed tetrahedra)."""
-    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]
-    vol = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])) / 6.0
-    if abs(vol.sum()) < 1e-15:
-        return tri.reshape(-1, 3).mean(axis=0)
-    return (vol[:, None] * tri.sum(axis=1) / 4.0).sum(axis=0) / vol.sum()
 
 
 def render_partial_view(vertices_cam: npt.ArrayLike, faces: npt.ArrayLike, K: npt.ArrayLike,
@@ -227,7 +219,7 @@ def analytic_view(vertices_obj: npt.ArrayLike, faces: npt.ArrayLike, T_cam_obj: 
     R, d, mu, free, _ = antipodal_candidates(v, faces, p, n, num_angles=num_angles)
     occ_p, occ_l = occupancy_samples(v, faces, prep.scale, prep.shift, num_occupancy, rng)
     tcfg = target_config if target_config is not None else TargetConfig()
-    targets = targets_from_candidates(p, R, d, mu, free, center_of_mass(v, faces), occ_p, occ_l, config, tcfg)
+    targets = targets_from_candidates(p, R, d, mu, free, volume_centroid(v, faces), occ_p, occ_l, config, tcfg)
     ok = free & (mu <= tcfg.mu_valid)
     return AnalyticView(points=points, normals=normals, prepared=prep, targets=targets,
                         candidate_targets=encode_pose_targets(R[ok], d[ok], config))
