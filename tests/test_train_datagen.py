@@ -331,7 +331,7 @@ def test_grown_occupancy_labels_hold_the_samples_near_the_surface(physical, tmp_
 
     _, ds = physical
     grow = DatagenConfig().occupancy_dilation  # the default
-    assert grow == 0.0025
+    assert grow == 0.0015
     grown = ObjectViewDataset(generate(dataclasses.replace(PHYSICAL, views=1, occupancy_dilation=grow),
                                        tmp_path / "grown", progress=False))
     assert DatagenConfig().legacy().occupancy_dilation == 0.0

@@ -84,7 +84,7 @@ def test_graspnet_images_become_training_shards(graspnet_root, tmp_path):
         assert s.positive.mean() > 0.3
         inside = s.occ_labels.astype(bool)
         occ_r = np.linalg.norm(s.occ_points - np.asarray(c), axis=1)
-        grown = r + sample_cfg.occupancy_dilation  # labelled against the sphere grown by it (the default, 2.5 mm)
+        grown = r + sample_cfg.occupancy_dilation  # labelled against the sphere grown by it (the default, 1.5 mm)
         assert np.all(occ_r[inside] < grown + 0.002) and np.all(occ_r[~inside] > grown - 0.002)
     tb = make_batch([ds[i] for i in range(len(ds))], MODEL_PRESETS["gfom-tiny"], np.random.default_rng(0))
     assert tb is not None and tb.used == 4 and bool(tb.targets.positive.any())

@@ -76,9 +76,10 @@ class DatagenConfig:
         occupancy_dilation: the occupancy samples are labelled against the object grown by this much [m] — inside
             it or closer than this to its surface (``occupancy="exact"``: the closest triangle's distance; "sdf": the
             SDF below it). A wall thinner than the latent resolves (the bowl's 1 mm in its ~25 cm cube) is learnt
-            as empty; grown by 2.5 mm it is 6 mm thick. The model trained on it shrinks its meshes back by the same
-            amount (``ModelConfig.occupancy_dilation``, which the trainer takes from the data). 0: the object
-            itself (data sets made before this field).
+            as empty; grown by 1.5 mm it is 4 mm thick (the shipped checkpoint's data; wave 4's 2.5 mm completed
+            more material than is there around thin, flat objects). The model trained on it shrinks its meshes
+            back by the same amount (``ModelConfig.occupancy_dilation``, which the trainer takes from the data).
+            0: the object itself (data sets made before this field).
     """
 
     object_set: str = "ycb:seen"
@@ -118,7 +119,7 @@ class DatagenConfig:
     occupancy: str = "exact"
     thin_samples: int = 1024
     thin_sigma: float = 0.0025
-    occupancy_dilation: float = 0.0025
+    occupancy_dilation: float = 0.0015
 
     def __post_init__(self) -> None:
         for name in ("views", "num_objects", "cameras", "min_points", "max_points", "num_occupancy", "anchor_poses",
