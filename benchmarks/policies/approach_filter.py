@@ -152,7 +152,9 @@ class ApproachFilterConfig:
     carry_fraction: the share of an object's observed points inside another's xy hull that makes that one its
         carrier.
     lever_scale: step 1, scores are multiplied by exp(−lever / ``lever_scale``) [m], the lever taken about the
-        centre of mass of the object's predicted mesh; None: off.
+        centre of mass of the object's predicted mesh; None: off. 3 cm, 200 paired Clutter-v0 episodes (wave-4
+        GraspFoM): `slipped` 38 → 31, first grasps 4 vs 0, cleared −0.9 points [−3.2, +1.3]; 1.5 cm: first grasps
+        5 vs 0, cleared −0.7 [−3.2, +1.8]; off by default.
     """
 
     reach_weight: float = 1.0
