@@ -53,6 +53,10 @@ class ModelConfig:
         depth_min, depth_max: grasp-depth range [m] mapped to [-1, 1].
         diffuser_layers: adaLN residual blocks of D_theta.
         num_seeds: seed points per object at inference (highest point score φ).
+        seed_budget: seed points per observation at inference: each of its B objects gets
+            max(``num_seeds``, ``seed_budget`` // B), so the objects left late in an episode (few, and often the
+            hard ones) get more hypotheses at no more cost than a full pile's first view. None: ``num_seeds``
+            each.
         max_diffusion_points: positive points per batch used by the diffusion losses (random subset).
         updater: residual latent updater U_lat on/off (the paper's ablation).
         surf_delta: δ, offset along the normal for H_surf's "outside" sample, in normalised units [-1, 1].
@@ -131,6 +135,7 @@ class ModelConfig:
     depth_max: float = 0.04
     diffuser_layers: int = 2
     num_seeds: int = 32
+    seed_budget: int | None = None
     max_diffusion_points: int = 1024
     updater: bool = True
     surf_delta: float = 0.06
@@ -176,6 +181,9 @@ class ModelConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"ModelConfig.{name} must be a positive integer, got {value!r}")
+        if self.seed_budget is not None and (isinstance(self.seed_budget, bool) or not isinstance(self.seed_budget, int)
+                                             or self.seed_budget < 1):
+            raise ConfigError(f"ModelConfig.seed_budget must be a positive integer or None, got {self.seed_budget!r}")
         for name in ("box_scale", "max_object_extent", "free_spacing", "voxel_size", "beta_start", "beta_end",
                      "surf_delta", "max_opening", "grasp_height", "mesh_refine_margin", "hand_pregrasp"):
             value = getattr(self, name)

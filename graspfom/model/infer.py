@@ -1,11 +1,12 @@
 """Per-object inference: camera-frame points + normals + colours of masked objects → ranked grasps.
 
 For each object: prepare (:mod:`graspfom.model.batching`), encode (all objects in one batch), pick the
-``num_seeds`` points with the highest point score φ_i = σ(ŝ_i) · max(q̂_i, 0) · (1 + λ_aff σ(â_i)), run
-truncated DDIM from every anchor (noise from the caller's generator; one batch for all objects), decode
-[R, depth], place the gripper origin at the seed point and set the width from the observed points between
-the fingers along the predicted closing axis (``width_mode``: by default the fingers are centred on the
-extent of the observed points and of the decoded surface, which must fit the opening), score
+``num_seeds`` points (or the object's share of ``seed_budget``) with the highest point score
+φ_i = σ(ŝ_i) · max(q̂_i, 0) · (1 + λ_aff σ(â_i)), run truncated DDIM from every anchor (noise from the
+caller's generator; one batch for all objects), decode [R, depth], place the gripper origin at the seed point
+and set the width from the observed points between the fingers along the predicted closing axis
+(``width_mode``: by default the fingers are centred on the extent of the observed points and of the decoded
+surface, which must fit the opening), score
 
     Score_{i,k} = φ_i · (1 + λ_view ρ_{i,k}) · softmax(π_i)_k,   ρ = approach · world −z  (``view_term``),
 
@@ -35,6 +36,7 @@ from graspfom.grasp.gripper import DEFAULT_GRIPPER, GripperGeometry
 from graspfom.model.anchors import decode_pose_targets
 from graspfom.model.batching import PreparedObject, collate_objects, prepare_object
 from graspfom.model.checkpoint import load_checkpoint
+from graspfom.model.config import ModelConfig
 from graspfom.model.diffusion import AnchoredDiffusion
 from graspfom.meshes import surface_points
 from graspfom.model.mesh import AllowedSpace, PredictedMesh, above_plane, behind_depth, extract_meshes
@@ -96,6 +98,13 @@ def local_widths(local: np.ndarray, depth: np.ndarray, gripper: GripperGeometry,
                & (np.abs(y) <= gripper.max_opening))
     extent = np.where(between, np.abs(y), 0.0).max(axis=1)
     return np.clip(2.0 * extent + 2.0 * margin, 0.0, gripper.max_opening)
+
+
+def seeds_per_object(config: ModelConfig, objects: int) -> int:
+    """Seed points each of an observation's ``objects`` gets (``num_seeds``, or its share of ``seed_budget``)."""
+    if config.seed_budget is None or objects < 1:
+        return config.num_seeds
+    return max(config.num_seeds, config.seed_budget // objects)
 
 
 def centred_widths(local: np.ndarray, depth: np.ndarray, gripper: GripperGeometry, margin: float
@@ -184,7 +193,7 @@ PHYSICAL_TEST_VOXEL = 0.008
 
 #: ModelConfig fields that may differ from training at inference time (everything else is baked into the
 #: weights or the anchor bank).
-INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "updater", "lambda_aff_rank", "lambda_view",
+INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "seed_budget", "updater", "lambda_aff_rank", "lambda_view",
                     "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution",
                     "mesh_coarse", "mesh_refine_margin", "mesh_table_cut", "mesh_free_space", "mesh_free_margin",
                     "width_mode", "view_term", "collision_hand", "hand_open_margin", "hand_pregrasp", "hand_clearance")
@@ -283,7 +292,8 @@ class GraspFoMPredictor:
         enc = self.model.encode(collate_objects([p for _, p in prepared], latents))
         phi = point_scores(enc, cfg.lambda_aff_rank).masked_fill(~torch.as_tensor(
             np.stack([p.valid for _, p in prepared])), -1.0)  # (B, N)
-        seeds = [torch.topk(phi[b], min(cfg.num_seeds, p.num_valid)).indices for b, (_, p) in enumerate(prepared)]
+        per_object = seeds_per_object(cfg, len(prepared))
+        seeds = [torch.topk(phi[b], min(per_object, p.num_valid)).indices for b, (_, p) in enumerate(prepared)]
         x0 = self._denoise_all(enc, seeds, rng)  # list of (S_b·K, 7), one DDIM run for all objects
         t_encode = time.perf_counter() - t0
         t1 = time.perf_counter()
