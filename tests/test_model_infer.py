@@ -278,15 +278,17 @@ def test_hand_clearance_keeps_only_grasps_free_at_that_clearance(ycb_views):
 
 
 def test_a_seed_budget_gives_the_objects_of_small_views_more_seeds(ycb_views):
-    budget = dataclasses.replace(CFG, seed_budget=5 * CFG.num_seeds)
+    none = dataclasses.replace(CFG, seed_budget=None)
+    budget = dataclasses.replace(CFG, seed_budget=5 * CFG.num_seeds)  # the preset's: five objects' seeds
+    assert budget == CFG
     assert [seeds_per_object(budget, b) for b in (1, 2, 5, 6)] == [5 * CFG.num_seeds, 5 * CFG.num_seeds // 2,
                                                                  CFG.num_seeds, CFG.num_seeds]
-    assert seeds_per_object(CFG, 1) == CFG.num_seeds
-    plain = predictor().predict(ycb_views, np.random.default_rng(3))
+    assert seeds_per_object(none, 1) == CFG.num_seeds
+    plain = predictor(none).predict(ycb_views, np.random.default_rng(3))
     # two objects sharing a budget of two objects' seeds: the same seeds, the same noise, the same grasps
     even = predictor(dataclasses.replace(CFG, seed_budget=2 * CFG.num_seeds)).predict(ycb_views, np.random.default_rng(3))
     assert all(np.array_equal(x.grasps.array, y.grasps.array) for x, y in zip(plain, even))
-    alone = predictor().predict(ycb_views[:1], np.random.default_rng(3))[0].grasps
+    alone = predictor(none).predict(ycb_views[:1], np.random.default_rng(3))[0].grasps
     more = predictor(budget).predict(ycb_views[:1], np.random.default_rng(3))[0].grasps
     assert len(more) > 0 and not np.array_equal(alone.array, more.array)
     with pytest.raises(ConfigError, match="seed_budget"):

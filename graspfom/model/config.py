@@ -56,7 +56,11 @@ class ModelConfig:
         seed_budget: seed points per observation at inference: each of its B objects gets
             max(``num_seeds``, ``seed_budget`` // B), so the objects left late in an episode (few, and often the
             hard ones) get more hypotheses at no more cost than a full pile's first view. None: ``num_seeds``
-            each.
+            each (checkpoints' behaviour before this field; pass ``seed_budget=none`` to reproduce their rows).
+            160 (5 × 32), 200 paired Clutter-v0 episodes per seed, wave-5 GraspFoM: cleared +4.1 points [+1.4,
+            +6.7] (seed 0) and +2.0 [−0.7, +4.7] (seed 1), pooled +3.0 [+1.2, +4.9], 1643 lifts against 1585;
+            GSR 87.5 → 86.0 and 87.9 → 85.5 % (more attempts on the objects left). 64 seeds per object
+            everywhere (``num_seeds=64``) instead: cleared +2.8 and −0.2 for twice the grasp decoding.
         max_diffusion_points: positive points per batch used by the diffusion losses (random subset).
         updater: residual latent updater U_lat on/off (the paper's ablation).
         surf_delta: δ, offset along the normal for H_surf's "outside" sample, in normalised units [-1, 1].
@@ -135,7 +139,7 @@ class ModelConfig:
     depth_max: float = 0.04
     diffuser_layers: int = 2
     num_seeds: int = 32
-    seed_budget: int | None = None
+    seed_budget: int | None = 160
     max_diffusion_points: int = 1024
     updater: bool = True
     surf_delta: float = 0.06
@@ -241,7 +245,7 @@ class ModelConfig:
 MODEL_PRESETS: dict[str, ModelConfig] = {
     "gfom-S": ModelConfig(),
     "gfom-tiny": ModelConfig(prior_hidden=16, decoder_hidden=16, shape_channels=16, d_model=32, num_heads=2,
-                             num_points=256, num_seeds=16, diffuser_layers=1),
+                             num_points=256, num_seeds=16, seed_budget=80, diffuser_layers=1),
 }
 
 
