@@ -286,7 +286,8 @@ def test_a_seed_budget_gives_the_objects_of_small_views_more_seeds(ycb_views):
     assert seeds_per_object(none, 1) == CFG.num_seeds
     plain = predictor(none).predict(ycb_views, np.random.default_rng(3))
     # two objects sharing a budget of two objects' seeds: the same seeds, the same noise, the same grasps
-    even = predictor(dataclasses.replace(CFG, seed_budget=2 * CFG.num_seeds)).predict(ycb_views, np.random.default_rng(3))
+    two = dataclasses.replace(CFG, seed_budget=2 * CFG.num_seeds)
+    even = predictor(two).predict(ycb_views, np.random.default_rng(3))
     assert all(np.array_equal(x.grasps.array, y.grasps.array) for x, y in zip(plain, even))
     alone = predictor(none).predict(ycb_views[:1], np.random.default_rng(3))[0].grasps
     more = predictor(budget).predict(ycb_views[:1], np.random.default_rng(3))[0].grasps

@@ -11,7 +11,8 @@ import pytest
 
 import graspfom  # noqa: F401
 from benchmarks.policies import make_policy
-from benchmarks.policies.approach_filter import ApproachFilter, ApproachFilterConfig, mesh_levers, split_filter_overrides
+from benchmarks.policies.approach_filter import (ApproachFilter, ApproachFilterConfig, mesh_levers,
+                                                split_filter_overrides)
 from graspfom.errors import ConfigError
 from graspfom.grasp import GraspGroup, invert_transform, look_rotation
 from graspfom.grasp.approach_check import Obstacles, approach_collides, off_table
