@@ -60,7 +60,8 @@ class ModelConfig:
             160 (5 × 32), 200 paired Clutter-v0 episodes per seed, wave-5 GraspFoM: cleared +4.1 points [+1.4,
             +6.7] (seed 0) and +2.0 [−0.7, +4.7] (seed 1), pooled +3.0 [+1.2, +4.9], 1643 lifts against 1585;
             GSR 87.5 → 86.0 and 87.9 → 85.5 % (more attempts on the objects left). 64 seeds per object
-            everywhere (``num_seeds=64``) instead: cleared +2.8 and −0.2 for twice the grasp decoding.
+            everywhere (``num_seeds=64``) instead: cleared +2.8 and −0.2 for twice the grasp decoding; a budget
+            of 320 (64 each on a full pile): seed 0 cleared −1.8 [−4.4, +0.9] against 160.
         max_diffusion_points: positive points per batch used by the diffusion losses (random subset).
         updater: residual latent updater U_lat on/off (the paper's ablation).
         surf_delta: δ, offset along the normal for H_surf's "outside" sample, in normalised units [-1, 1].
