@@ -6,7 +6,7 @@ import numpy as np
 
 from benchmarks.policies.oracle import GRAVITY, gravity_torque
 from graspfom.grasp import GraspGroup, rotation_about_axis
-from graspfom.grasp.lever import contact_centres, gravity_lever
+from graspfom.grasp.lever import gravity_lever
 
 #: Approach straight down (world −z), closing along world x.
 R_DOWN = np.stack([[0.0, 0.0, -1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]], axis=1)
@@ -23,7 +23,7 @@ def test_the_lever_is_the_horizontal_offset_across_the_closing_axis():
                com + [0.03, 0, 0.02],         # offset along the closing axis: no torque about it
                com + [0, 0.04, 0.02],         # 4 cm across it
                com + [0.01, -0.025, 0.10]])   # height does not matter
-    np.testing.assert_allclose(contact_centres(g)[0], com)
+    np.testing.assert_allclose(g.tcp_positions()[0], com)
     np.testing.assert_allclose(gravity_lever(g, com), [0.0, 0.0, 0.04, 0.025], atol=1e-12)
 
 

@@ -313,9 +313,11 @@ class GraspGroup:
         The TCP origin is the fingertip centre ``t + depth · x`` — fingers of fixed length are placed
         so their tips reach the grasp's depth (graspnet-baseline#101: "add depth").
         """
-        R_tcp = self.rotations @ R_GRASP_TCP
-        p = self.translations + self.depths[:, None] * self.approaches
-        return make_transform(R_tcp, p)
+        return make_transform(self.rotations @ R_GRASP_TCP, self.tcp_positions())
+
+    def tcp_positions(self) -> np.ndarray:
+        """(N, 3) the fingertip centres ``t + depth · x`` (the origins of :meth:`tcp_poses`; where the pads close)."""
+        return self.translations + self.depths[:, None] * self.approaches
 
     @classmethod
     def from_tcp_poses(

@@ -5,7 +5,7 @@ only by the friction torque of its two pads. The object's weight, acting at its 
 about that axis with torque ``m g · lever``, where ``lever`` is the horizontal distance from ``c`` to the
 axis as gravity sees it:
 
-    lever = |((c − p) × ẑ) · y|,    p = t + depth · a   (the contact centre; y = R[:, 1], the closing axis)
+    lever = |((c − p) × ẑ) · y|,    p = t + depth · a   (the contact centre, the TCP; y = R[:, 1], closing)
 
 with ``t``, ``R``, ``depth`` from the grasp row and ``ẑ`` world up. A grasp through the centre of mass (or one
 whose closing axis is vertical) has lever 0; an off-centre grasp on a heavy box has several centimetres, and
@@ -23,17 +23,13 @@ from graspfom.grasp.group import GraspGroup
 UP = np.array([0.0, 0.0, 1.0])
 
 
-def contact_centres(grasps: GraspGroup) -> np.ndarray:
-    """(N, 3) the point between the pads: the grasp origin moved ``depth`` along the approach (grasps' frame)."""
-    return grasps.translations + grasps.depths[:, None] * grasps.approaches
-
-
 def gravity_lever(grasps: GraspGroup, com: npt.ArrayLike) -> np.ndarray:
-    """(N,) lever [m] of the weight about each grasp's closing axis through its contact centre.
+    """(N,) lever [m] of the weight about each grasp's closing axis through its contact centre
+    (:meth:`GraspGroup.tcp_positions`).
 
     ``grasps`` and ``com`` — one (3,) centre of mass for every grasp, or (N, 3) one per grasp — in the world
     frame (z up).
     """
     c = np.broadcast_to(np.asarray(com, dtype=np.float64), (len(grasps), 3))
-    offset = c - contact_centres(grasps)
+    offset = c - grasps.tcp_positions()
     return np.abs(np.einsum("nj,nj->n", np.cross(offset, UP), grasps.rotations[:, :, 1]))
