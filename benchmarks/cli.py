@@ -337,6 +337,21 @@ def cmd_protocol(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_decline(args: argparse.Namespace) -> int:
+    from benchmarks.analysis.decline import DEFAULT_FLOORS, decline_curve, decline_table
+    from benchmarks.analysis.report import load_runs
+
+    floors = DEFAULT_FLOORS if args.min_score is None else args.min_score
+    tables = [decline_table(r.label, decline_curve(r.attempts, r.episodes, floors)) for r in load_runs(args.runs)]
+    text = "\n\n".join(tables)
+    print(text)
+    if args.out is not None or len(args.runs) == 1:
+        out = _report_dir(args)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "decline.md").write_text(text + "\n")
+    return 0
+
+
 def cmd_leaderboard(args: argparse.Namespace) -> int:
     from benchmarks.analysis.leaderboard import leaderboard
 
@@ -374,6 +389,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("runs", nargs="+")
     p.add_argument("--out", default=None, help="also write compare.md there (default with one run: the run folder)")
     p.set_defaults(func=cmd_compare)
+    p = sub.add_parser("decline", help="a run's grasp success and declutter rate had its policy declined the grasps "
+                                       "it scored below a floor (exact, from the rows; no re-run)")
+    p.add_argument("runs", nargs="+")
+    p.add_argument("--min-score", type=float, nargs="+", default=None, metavar="TAU",
+                   help="score floors (default: 0 0.002 0.005 0.01 0.02 0.05 0.1)")
+    p.add_argument("--out", default=None, help="also write decline.md there (default with one run: the run folder)")
+    p.set_defaults(func=cmd_decline)
     p = sub.add_parser("report", help="write report.md with tables and PNG plots")
     p.add_argument("runs", nargs="+")
     p.add_argument("--out", default=None, help="report folder (default with one run: the run folder)")

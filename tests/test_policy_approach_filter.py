@@ -113,6 +113,20 @@ def test_filter_returns_no_grasp_and_the_reason_when_every_grasp_collides(scene)
     assert "below the table top" in out.reasons[0]
 
 
+def test_min_score_declines_when_the_grasp_that_would_be_sent_scores_below_it(scene):
+    obs, c, top = scene
+    table = (R_SIDE, np.array([c[0] + 0.2, c[1] + 0.2, 0.005]), 0.06)  # 0.9, dropped: fingers along the table
+    free = (R_DOWN, np.array([c[0], c[1], top + 0.01]), 0.10)  # 0.8, the grasp that would be sent
+    grasps = _rows(obs, [table, free])
+    kept = ApproachFilter(Fixed(grasps), dataclasses.replace(AS_PROPOSED, min_score=0.75), FLOATING)(obs)
+    np.testing.assert_allclose(kept.grasps.array, grasps.array[1:])
+    out = ApproachFilter(Fixed(grasps), dataclasses.replace(AS_PROPOSED, min_score=0.85), FLOATING)(obs)
+    assert len(out.grasps) == 0 and out.reasons[1] == "note"
+    assert "declined" in out.reasons[0] and "0.8 < min_score 0.85" in out.reasons[0]
+    with pytest.raises(ConfigError, match="min_score must be a finite number >= 0.0, got -0.1"):
+        split_filter_overrides({"approach_filter.min_score": "-0.1"})
+
+
 @pytest.fixture(scope="module")
 def cracker_box():
     """(observation, sim, world-frame vertices) of the cracker box alone on the table."""

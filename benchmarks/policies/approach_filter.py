@@ -44,6 +44,11 @@ The wrapper, in order:
    :func:`sim.execute.attempts_can_start`, kinematics only (the IK model holds the robot and the table),
    the same solves with the same seeds the attempt would run — so the executed grasp never ends
    ``unreachable``. What step 1's reach model only estimates, this decides for the grasp that is sent.
+6. **decline** (off by default): with ``min_score`` > 0 the filter returns no grasp when the one it would send
+   scores below it — a policy that passes on a pile it does not trust, as the oracle passes on objects its labels
+   hold no grasp for. The episode then ends (``policy proposed no grasp``), so a run with ``min_score`` is the
+   same run without it cut at the first attempt whose grasp scored below it: ``graspfom-bench decline RUN``
+   reads that trade-off (grasp success against the cleared fraction) off any finished run without running it.
 
 The survivors keep their order (but for step 4). When none survives, the output holds no grasp and ``reasons[0]`` says
 how many each test dropped (the env then makes no attempt, as for a policy that proposes nothing).
@@ -155,6 +160,9 @@ class ApproachFilterConfig:
         centre of mass of the object's predicted mesh; None: off. 3 cm, 200 paired Clutter-v0 episodes (wave-4
         GraspFoM): `slipped` 38 → 31, first grasps 4 vs 0, cleared −0.9 points [−3.2, +1.3]; 1.5 cm: first grasps
         5 vs 0, cleared −0.7 [−3.2, +1.8]; off by default.
+    min_score: step 6, no grasp is sent when the one that would be scores below this (in the policy's own score
+        units, after step 1's re-ranking); 0: never declines. Trades attempts on hard leftovers for grasp
+        success: see :mod:`benchmarks.analysis.decline`.
     """
 
     reach_weight: float = 1.0
@@ -179,6 +187,7 @@ class ApproachFilterConfig:
     carriers_last: bool = False
     carry_fraction: float = 0.5
     lever_scale: float | None = None
+    min_score: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("candidates", "max_grasps", "min_points", "mesh_min_points", "stride"):
@@ -199,6 +208,7 @@ class ApproachFilterConfig:
         check_number("ApproachFilterConfig", "carry_fraction", self.carry_fraction, 0.0, 1.0, high_inclusive=True)
         if self.lever_scale is not None:
             check_number("ApproachFilterConfig", "lever_scale", self.lever_scale, 0.0, 1.0, high_inclusive=True)
+        check_number("ApproachFilterConfig", "min_score", self.min_score, 0.0, None, low_inclusive=True)
         for name in ("meshes", "single_object", "carriers_last"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"ApproachFilterConfig.{name} must be a bool, got {getattr(self, name)!r}")
@@ -404,6 +414,12 @@ class ApproachFilter:
                 survivors = carriers_last(survivors, objects, T_world_cam, self.open_margin, cfg.carry_fraction)
             grasps, _ = self.repeats.reorder(obs, survivors)
             grasps, dropped[CANNOT_START] = self.startable(grasps, T_world_cam)
+            if len(grasps) and grasps.scores[0] < cfg.min_score:
+                timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
+                reasons = dict(out.reasons)
+                reasons[0] = (f"approach filter: declined, the best executable grasp scores {grasps.scores[0]:.4g} "
+                              f"< min_score {cfg.min_score:g}")
+                return replace(out, grasps=GraspGroup(), reasons=reasons, timings=timings)
             if len(grasps):
                 self.repeats.remember(obs, grasps)
                 timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
