@@ -188,13 +188,17 @@ def cmd_compare(args: argparse.Namespace) -> int:
               f"McNemar exact p = {fg['p_value_mcnemar']:.4f} → {verdict}\n"
               f"  cleared fraction per episode: {100 * dd['estimate']:+.1f} pts "
               f"[{100 * dd['low']:+.1f}, {100 * dd['high']:+.1f}] (paired bootstrap 95 %)")
-    text = "\n".join(lines)
+    _print_and_keep(args, "\n".join(lines), "compare.md")
+    return 0
+
+
+def _print_and_keep(args: argparse.Namespace, text: str, name: str) -> None:
+    """Prints ``text`` and writes it to ``name`` in :func:`_report_dir` when there is one (``--out``, or one run)."""
     print(text)
     if args.out is not None or len(args.runs) == 1:
         out = _report_dir(args)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "compare.md").write_text(text + "\n")
-    return 0
+        (out / name).write_text(text + "\n")
 
 
 def _report_dir(args: argparse.Namespace) -> Path:
@@ -343,12 +347,7 @@ def cmd_decline(args: argparse.Namespace) -> int:
 
     floors = DEFAULT_FLOORS if args.min_score is None else args.min_score
     tables = [decline_table(r.label, decline_curve(r.attempts, r.episodes, floors)) for r in load_runs(args.runs)]
-    text = "\n\n".join(tables)
-    print(text)
-    if args.out is not None or len(args.runs) == 1:
-        out = _report_dir(args)
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "decline.md").write_text(text + "\n")
+    _print_and_keep(args, "\n\n".join(tables), "decline.md")
     return 0
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks.analysis.decline import NO_GRASP, decline_curve, declined
+from benchmarks.cli import main as cli_main
 from benchmarks.run.records import read_jsonl
 from benchmarks.run.rows import AttemptRow, EpisodeKey, EpisodeRow
 from benchmarks.run.sweep import SweepConfig, run_sweep
@@ -69,3 +70,6 @@ def test_a_sweep_with_min_score_is_the_run_without_it_cut_at_the_floor(tmp_path)
     assert _facts(got_rows) == _facts(expected_rows)
     got = {e["episode"]: (e["attempts"], e["successes"], e["cleared"], e["end_reason"]) for e in got_episodes}
     assert got == {e.key.episode: (e.attempts, e.successes, e.cleared, e.end_reason) for e in expected_episodes}
+    assert cli_main(["decline", str(tmp_path / "all"), "--min-score", "0", repr(floor)]) == 0  # writes into the run
+    table = (tmp_path / "all" / "decline.md").read_text()
+    assert f"| {floor:g} | {len(expected_rows)} | " in table and f"| 0 | {len(attempts)} | " in table

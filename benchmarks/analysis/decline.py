@@ -19,6 +19,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from benchmarks.analysis.report import format_interval
 from benchmarks.analysis.stats import wilson_interval
 from benchmarks.analysis.summary import AttemptRows, EpisodeRows
 from benchmarks.run.rows import AttemptRow, EpisodeRow, attempt_rows, episode_rows
@@ -96,8 +97,6 @@ def decline_table(label: str, curve: Sequence[dict[str, Any]]) -> str:
     lines = [f"{label}: the same run had its policy declined grasps scoring below min_score",
              "", "| min_score | attempts | GSR % [95 % CI] | DR % [95 % CI] | episodes cut |", "|---|---|---|---|---|"]
     for row in curve:
-        g, d = row["gsr"], row["declutter_rate"]
-        lines.append(f"| {row['min_score']:g} | {row['attempts']} | {100 * g['estimate']:.1f} "
-                     f"[{100 * g['low']:.1f}, {100 * g['high']:.1f}] | {100 * d['estimate']:.1f} "
-                     f"[{100 * d['low']:.1f}, {100 * d['high']:.1f}] | {row['declined']} |")
+        lines.append(f"| {row['min_score']:g} | {row['attempts']} | {format_interval(row['gsr'])} | "
+                     f"{format_interval(row['declutter_rate'])} | {row['declined']} |")
     return "\n".join(lines)
