@@ -12,7 +12,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from assets.types import ObjectAsset
 from graspfom.grasp import make_transform, rotation_about_axis
@@ -92,6 +91,8 @@ def pile_layout(assets: Sequence[ObjectAsset], rng: np.random.Generator,
 
 def _footprint(V_xy: np.ndarray) -> np.ndarray:
     """(K, 2) convex hull polygon (counter-clockwise) of points in the plane."""
+    from scipy.spatial import ConvexHull
+
     return V_xy[ConvexHull(V_xy).vertices]
 
 

@@ -13,7 +13,6 @@ from typing import Mapping
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
 from graspfom.grasp import orthonormalize
 
@@ -56,6 +55,8 @@ def estimate_normals(points: npt.ArrayLike, k: int = 16, viewpoint: npt.ArrayLik
     if n < 3:
         return np.tile([0.0, 0.0, -1.0], (n, 1))
     k = min(k, n)
+    from scipy.spatial import cKDTree  # imported on use: a worker that never estimates normals skips scipy.spatial
+
     _, idx = cKDTree(p).query(p, k=k)
     nb = p[idx]  # (N, k, 3)
     nb = nb - nb.mean(axis=1, keepdims=True)

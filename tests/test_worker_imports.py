@@ -1,5 +1,6 @@
 """What a sweep worker imports: a heuristic policy's worker loads neither torch nor trimesh once the caches hold
-its objects (meshes, hulls, mass properties, SDFs), so it starts without paying for them."""
+its objects (meshes, hulls, mass properties, SDFs), so it starts without paying for them; the top-down baseline,
+which estimates no normals and has no meshes to score, does not load ``scipy.spatial`` either (KD-trees)."""
 
 from __future__ import annotations
 
@@ -18,7 +19,7 @@ for seed in range(2):
     env.reset(seed=seed)
 run_episode(env, policy, spec.episode_key(0, 0), metrics)  # the offline metrics load cached SDFs
 env.close()
-print(json.dumps(sorted(m for m in ("torch", "trimesh", "networkx") if m in sys.modules)))
+print(json.dumps(sorted(m for m in ("torch", "trimesh", "networkx", "scipy.spatial") if m in sys.modules)))
 """
 
 
@@ -28,7 +29,7 @@ def _worker_imports() -> list[str]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def test_a_heuristic_worker_with_warm_caches_imports_neither_torch_nor_trimesh():
+def test_a_heuristic_worker_with_warm_caches_imports_neither_torch_nor_trimesh_nor_kd_trees():
     first = _worker_imports()  # may build what the cache lacks (trimesh then loads the mesh files)
     assert "torch" not in first
     assert _worker_imports() == []

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
 from graspfom.grasp import transform_points
 
@@ -98,6 +97,8 @@ def point_metrics(pred: np.ndarray, pred_n: np.ndarray, gt: np.ndarray, gt_n: np
     """Metrics of two oriented point sets [m] (same frame)."""
     if len(pred) == 0 or len(gt) == 0:
         raise ValueError(f"recon metrics need points on both sides, got {len(pred)} predicted and {len(gt)} GT")
+    from scipy.spatial import cKDTree  # on use: a worker whose policy has no meshes never loads scipy.spatial
+
     acc, i_gt = cKDTree(gt).query(pred, workers=1)
     comp, i_pred = cKDTree(pred).query(gt, workers=1)
     precision = float(np.mean(acc <= threshold))

@@ -18,14 +18,16 @@ on each side: the distance the hand must keep from everything on its way in.
 from __future__ import annotations
 
 import functools
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
 from graspfom.grasp.group import GraspGroup
 from graspfom.grasp.gripper import DEFAULT_GRIPPER, WRIST_LENGTH, WRIST_RADIUS, GripperGeometry
+
+if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
 
 
 def swept_boxes(grasps: GraspGroup, open_margin: float, pregrasp: float, gripper: GripperGeometry = DEFAULT_GRIPPER,
@@ -80,6 +82,8 @@ class Obstacles:
     @functools.cached_property
     def tree(self) -> cKDTree | None:
         """KD-tree of the points (built on first use: only grasps that share origins query it); None if empty."""
+        from scipy.spatial import cKDTree  # on use: a worker that never tests shared origins skips scipy.spatial
+
         return cKDTree(self.points) if len(self.points) else None
 
     def __len__(self) -> int:
