@@ -140,6 +140,10 @@ def test_centred_widths_do_not_inflate_at_edges_and_reject_what_does_not_fit():
     assert not centred_widths(wide, d, DEFAULT_GRIPPER, margin=0.005)[2][0]
     empty = hand_frame_points(pts, R, np.array([[0.0, 0.0, 0.05]]))  # nothing between the fingers
     assert not centred_widths(empty, d, DEFAULT_GRIPPER, margin=0.005)[2][0]
+    box = hand_frame_points(pts * [1, 0.094 / 0.06, 1], R, np.zeros((1, 3)))  # 9.4 cm: a sugar box's wide side
+    assert not centred_widths(box, d, DEFAULT_GRIPPER, margin=0.005)[2][0]  # 9.4 + 2 · 0.5 cm > the 10 cm hand
+    w, _, fits = centred_widths(box, d, DEFAULT_GRIPPER, margin=0.005, fit_margin=0.002)
+    assert fits[0] and np.isclose(w[0], 0.10)  # fits with 2 mm a side; the width is clipped to the opening
 
 
 def test_widths_by_seed_equal_the_dense_hand_frame_computation():
@@ -149,10 +153,11 @@ def test_widths_by_seed_equal_the_dense_hand_frame_computation():
     R = np.stack([look_rotation(rng.normal(size=3), rng.normal(size=3)) for _ in range(12 * k)])
     t, depth = np.repeat(seeds, k, axis=0), rng.uniform(0.01, 0.04, 12 * k)
     t[:k] += [0.0, 0.0, 1.0]  # the first seed far from every point: nothing between its fingers
-    dense = centred_widths(hand_frame_points(points, R, t), depth, DEFAULT_GRIPPER, margin=0.005)
-    by_seed = centred_widths_by_seed(points, R, t, depth, k, DEFAULT_GRIPPER, margin=0.005)
-    for a, b in zip(dense, by_seed):
-        np.testing.assert_allclose(b, a, atol=1e-12)
+    for fit in (None, 0.001):
+        dense = centred_widths(hand_frame_points(points, R, t), depth, DEFAULT_GRIPPER, margin=0.005, fit_margin=fit)
+        by_seed = centred_widths_by_seed(points, R, t, depth, k, DEFAULT_GRIPPER, margin=0.005, fit_margin=fit)
+        for a, b in zip(dense, by_seed):
+            np.testing.assert_allclose(b, a, atol=1e-12)
     assert not by_seed[2][:k].any() and by_seed[2][k:].any()
 
 

@@ -67,8 +67,18 @@ class ModelConfig:
         surf_delta: δ, offset along the normal for H_surf's "outside" sample, in normalised units [-1, 1].
         lambda_*: loss weights (grasp, qual, aff, diff, mode, rec_upd, prior reconstruction).
         lambda_aff_rank: λ_aff in φ = σ(s) q (1 + λ_aff σ(a)).
-        lambda_view: λ_view in Score = φ (1 + λ_view ρ) softmax(π)_k.
+        lambda_view: λ_view in Score = φ (1 + λ_view ρ) softmax(π)_k. 1.0 and 3.0 (a stronger preference for
+            approaches along gravity), wave 5 with the seed budget, 200 paired Clutter-v0 episodes against 0.3:
+            cleared −0.6 points [−2.1, +0.9] and −0.0 [−2.1, +2.1].
         width_margin: added on each side of the local extent [m] before clipping to [0, max_opening].
+        fit_margin: a hypothesis fits the hand when its local extent plus this on each side [m] is at most
+            ``max_opening`` (None: ``width_margin``, the behaviour before this field); its width is still
+            extent + 2 · ``width_margin``, clipped to the opening (the attempt opens the hand that far, at most).
+            With ``width_margin`` (5 mm) a 9.4 cm side never fitted the 10 cm hand, so a sugar box lying flat got
+            only grasps across its 4.9 cm thickness, tilted and shallow (the oracle lifts it top-down across the
+            9.4 cm, 43 of 44). 2 mm, wave 5 with the seed budget, 200 paired Clutter-v0 episodes against None:
+            the sugar box lifted in 39 of 43 attempts against 24 of 51, GSR 86.0 → 88.4 %, cleared +1.7 points
+            [+0.1, +3.2].
         max_opening: the gripper's largest opening [m] (DEFAULT_GRIPPER).
         grasp_height: height field of predicted rows [m].
         collision_filter: drop grasps whose fingers or palm contain observed points.
@@ -78,7 +88,10 @@ class ModelConfig:
         mesh_coarse: coarse-to-fine extraction: the surface is evaluated every ``mesh_coarse`` grid points first,
             then densely only in the coarse cells near the level set (1: every grid point).
         mesh_refine_margin: a coarse cell is refined unless all its corner logits lie farther than this from the
-            level on the same side.
+            level on the same side. ``mesh_resolution=40 mesh_refine_margin=1.0`` halves the mesh stage (policy
+            0.370 → 0.291 s per 5-object view, one thread); on 200 paired episodes each of Clutter-v0, pile-seen-v2
+            and pile-novel-v2 cleared −0.6, +0.3, −0.6 points (every interval across 0), in-loop CD 3.30 → 3.37,
+            3.70 → 3.67, 2.34 → 2.32 mm, but NC 85.9 → 85.7, 85.0 → 84.5, 89.2 → 89.4: not the default.
         mesh_table_cut: decoded meshes are cut at the table top (world z = 0, from the camera pose; without one
             nothing is cut): the surface is the intersection of the predicted occupancy with the space above the
             table, closed by a flat face where the object stands on it. Nothing rests below the table, but the
@@ -154,6 +167,7 @@ class ModelConfig:
     lambda_aff_rank: float = 0.5
     lambda_view: float = 0.3
     width_margin: float = 0.005
+    fit_margin: float | None = 0.002
     max_opening: float = DEFAULT_GRIPPER.max_opening
     grasp_height: float = 0.02
     collision_filter: bool = True
@@ -194,6 +208,10 @@ class ModelConfig:
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not float(value) > 0.0:
                 raise ConfigError(f"ModelConfig.{name} must be a positive number, got {value!r}")
+        if self.fit_margin is not None and (isinstance(self.fit_margin, bool) or not isinstance(
+                self.fit_margin, (int, float)) or not 0.0 <= float(self.fit_margin) < self.max_opening / 2):
+            raise ConfigError(f"ModelConfig.fit_margin must be None or a number in [0, max_opening / 2 = "
+                              f"{self.max_opening / 2:g}), got {self.fit_margin!r}")
         if self.d_model % self.num_heads:
             raise ConfigError(f"ModelConfig.d_model={self.d_model} must be divisible by num_heads={self.num_heads}")
         if self.latent_res % self.token_pool:

@@ -107,26 +107,36 @@ def seeds_per_object(config: ModelConfig, objects: int) -> int:
     return max(config.num_seeds, config.seed_budget // objects)
 
 
-def centred_widths(local: np.ndarray, depth: np.ndarray, gripper: GripperGeometry, margin: float
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def centred_widths(local: np.ndarray, depth: np.ndarray, gripper: GripperGeometry, margin: float,
+                   fit_margin: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(width, offset, fits) per hypothesis from (H, P, 3) hand-frame points in the closing region
     (x ∈ [−depth_base, depth], |z| ≤ height / 2, |y| ≤ max_opening): ``offset`` [m] along the closing axis
     moves the origin to the middle of their extent [y_lo, y_hi], ``width`` = y_hi − y_lo + 2 · margin
-    (clipped to max_opening), ``fits`` = some point lies in the region and the width fits the hand
-    unclipped (an object wider than the hand is no grasp)."""
+    (clipped to max_opening), ``fits`` = some point lies in the region and the extent grown by ``fit_margin``
+    on each side (None: ``margin``) fits the hand (an object wider than the hand is no grasp)."""
     x, y, z = local[..., 0], local[..., 1], local[..., 2]
     between = ((x >= -gripper.depth_base) & (x <= depth[:, None]) & (np.abs(z) <= gripper.finger_height / 2)
                & (np.abs(y) <= gripper.max_opening))
     found = between.any(axis=1)
     hi = np.where(found, np.where(between, y, -np.inf).max(axis=1), 0.0)
     lo = np.where(found, np.where(between, y, np.inf).min(axis=1), 0.0)
-    offset = (hi + lo) / 2
-    width = np.where(found, hi - lo + 2.0 * margin, 0.0)
-    return np.minimum(width, gripper.max_opening), offset, found & (width <= gripper.max_opening)
+    return _widths(found, lo, hi, gripper, margin, fit_margin)
+
+
+def _widths(found: np.ndarray, lo: np.ndarray, hi: np.ndarray, gripper: GripperGeometry, margin: float,
+            fit_margin: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(width, offset, fits) of :func:`centred_widths` from the extents [lo, hi] (any value where not found)."""
+    hi, lo = np.where(found, hi, 0.0), np.where(found, lo, 0.0)
+    extent = hi - lo
+    width = np.where(found, extent + 2.0 * margin, 0.0)
+    fit = margin if fit_margin is None else fit_margin
+    fits = found & (extent + 2.0 * fit <= gripper.max_opening)
+    return np.minimum(width, gripper.max_opening), (hi + lo) / 2, fits
 
 
 def centred_widths_by_seed(points: np.ndarray, R: np.ndarray, t: np.ndarray, depth: np.ndarray, k: int,
-                           gripper: GripperGeometry, margin: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                           gripper: GripperGeometry, margin: float, fit_margin: float | None = None
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`centred_widths` of the (P, 3) camera-frame ``points`` in H = S·k hands whose origins come in runs
     of ``k`` equal rows of ``t`` (the hypotheses of one seed point), without the (H, P, 3) array: each seed
     moves only the points within reach of its closing region (a KD-tree ball) into its k frames, in one
@@ -147,10 +157,7 @@ def centred_widths_by_seed(points: np.ndarray, R: np.ndarray, t: np.ndarray, dep
                        & (np.abs(y) <= gripper.max_opening))
             lo[rows] = np.min(y, axis=0, initial=np.inf, where=between)
             hi[rows] = np.max(y, axis=0, initial=-np.inf, where=between)
-    found = np.isfinite(lo)
-    hi, lo = np.where(found, hi, 0.0), np.where(found, lo, 0.0)
-    width = np.where(found, hi - lo + 2.0 * margin, 0.0)
-    return np.minimum(width, gripper.max_opening), (hi + lo) / 2, found & (width <= gripper.max_opening)
+    return _widths(np.isfinite(lo), lo, hi, gripper, margin, fit_margin)
 
 
 def hand_collisions(local: np.ndarray, width: np.ndarray, depth: np.ndarray, gripper: GripperGeometry) -> np.ndarray:
@@ -194,6 +201,7 @@ PHYSICAL_TEST_VOXEL = 0.008
 #: ModelConfig fields that may differ from training at inference time (everything else is baked into the
 #: weights or the anchor bank).
 INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "seed_budget", "updater", "lambda_aff_rank", "lambda_view",
+                    "width_margin", "fit_margin",
                     "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution",
                     "mesh_coarse", "mesh_refine_margin", "mesh_table_cut", "mesh_free_space", "mesh_free_margin",
                     "width_mode", "view_term", "collision_hand", "hand_open_margin", "hand_pregrasp", "hand_clearance")
@@ -356,7 +364,8 @@ class GraspFoMPredictor:
         cloud = prep.points[prep.valid]
         if cfg.width_mode in ("centred", "completed"):
             extent = cloud if surface is None or len(surface) == 0 else np.concatenate([cloud, surface])
-            width, offset, fits = centred_widths_by_seed(extent, R, t, depth, k, self.gripper, cfg.width_margin)
+            width, offset, fits = centred_widths_by_seed(extent, R, t, depth, k, self.gripper, cfg.width_margin,
+                                                         cfg.fit_margin)
             t = t + offset[:, None] * R[:, :, 1]
         else:
             local = hand_frame_points(cloud, R, t)  # (S·K, P, 3)
