@@ -299,3 +299,11 @@ def test_a_seed_budget_gives_the_objects_of_small_views_more_seeds(ycb_views):
     assert len(more) > 0 and not np.array_equal(alone.array, more.array)
     with pytest.raises(ConfigError, match="seed_budget"):
         dataclasses.replace(CFG, seed_budget=0)
+
+
+def test_the_fit_margin_is_an_inference_setting_that_names_its_bounds():
+    model = predictor().model
+    assert GraspFoMPredictor(model, overrides={"fit_margin": None, "width_margin": 0.004}).config.fit_margin is None
+    with pytest.raises(ConfigError, match=r"fit_margin must be None or a number in \[0, max_opening / 2 = 0\.05\), "
+                                          r"got 0\.06"):
+        dataclasses.replace(CFG, fit_margin=0.06)
