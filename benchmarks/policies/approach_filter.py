@@ -135,6 +135,7 @@ class ApproachFilterConfig:
     deepen: how much deeper [m] each surviving grasp is tried (1 cm steps; 0: the depths stay as proposed). 3 cm,
         200 paired Clutter-v0 episodes: the shipped GraspFoM unchanged (cleared −0.1 [−2.1, +2.1], collisions
         70 → 80), a from-scratch 4000-view model that slips +3.0 [+0.3, +5.9] (slips 121 → 83); off by default.
+        With wave 5, the seed budget and the fit margin: cleared +0.1 [−1.4, +1.9], AP 34.0 → 32.1.
     max_depth: the deepest a grasp is made by ``deepen`` [m] (GraspNet's deepest label, 4 cm).
     widen: how much wider [m] each surviving grasp is tried (5 mm steps, widest first; 0: widths as proposed),
         keeping the widest width that passes every test of steps 2–3, at most the opening less
