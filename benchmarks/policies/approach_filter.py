@@ -154,7 +154,8 @@ class ApproachFilterConfig:
     carriers_last: step 3's last part: grasps on an object that carries another go behind the others. On 200
         paired Clutter-v0 episodes (with ``plan_checks``): GraspFoM's `multiple` lifts 35 → 28, but the grasps
         taken instead failed otherwise (`collision` 58 → 61, `empty` 37 → 40, `slipped` 24 → 28): GSR 82.9 →
-        82.5 %, cleared −0.0 points [−2.7, +2.5]; off by default.
+        82.5 %, cleared −0.0 points [−2.7, +2.5]; off by default. With wave 5, the seed budget and the fit margin:
+        `multiple` 36 → 34, cleared −0.2 [−1.8, +1.3].
     carry_fraction: the share of an object's observed points inside another's xy hull that makes that one its
         carrier.
     lever_scale: step 1, scores are multiplied by exp(−lever / ``lever_scale``) [m], the lever taken about the
