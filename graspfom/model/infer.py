@@ -6,7 +6,7 @@ For each object: prepare (:mod:`graspfom.model.batching`), encode (all objects i
 caller's generator; one batch for all objects), decode [R, depth], place the gripper origin at the seed point
 and set the width from the observed points between the fingers along the predicted closing axis
 (``width_mode``: by default the fingers are centred on the extent of the observed points and of the decoded
-surface, which must fit the opening), score
+surface, which with ``fit_margin`` on each side must fit the opening; the width adds ``width_margin``), score
 
     Score_{i,k} = φ_i · (1 + λ_view ρ_{i,k}) · softmax(π_i)_k,   ρ = approach · world −z  (``view_term``),
 
