@@ -21,7 +21,7 @@ import numpy as np
 
 from benchmarks.analysis.report import format_interval
 from benchmarks.analysis.stats import wilson_interval
-from benchmarks.analysis.summary import AttemptRows, EpisodeRows
+from benchmarks.analysis.summary import AttemptRows, EpisodeRows, rows_by_episode
 from benchmarks.run.rows import AttemptRow, EpisodeRow, attempt_rows, episode_rows
 from graspfom.grasp.group import COLUMNS
 
@@ -51,13 +51,11 @@ def declined(attempts: AttemptRows, episodes: EpisodeRows, min_score: float
     """
     if not np.isfinite(min_score):
         raise ValueError(f"`min_score` must be a finite number, got {min_score!r}")
-    by_episode: dict[tuple[int, int], list[AttemptRow]] = {}
-    for r in attempt_rows(attempts):
-        by_episode.setdefault((r.key.seed, r.key.episode), []).append(r)
+    by_episode = rows_by_episode(attempt_rows(attempts))
     kept_rows: list[AttemptRow] = []
     out_episodes: list[EpisodeRow] = []
     for e in episode_rows(episodes):
-        rows = sorted(by_episode.get((e.key.seed, e.key.episode), []), key=lambda r: r.attempt)
+        rows = by_episode.get((e.key.seed, e.key.episode), [])
         cut = next((i for i, r in enumerate(rows) if attempt_score(r) < min_score), None)
         if cut is None or e.error:
             kept_rows += rows

@@ -22,7 +22,8 @@ AttemptRows = Iterable[AttemptRow | Mapping[str, Any]]
 EpisodeRows = Iterable[EpisodeRow | Mapping[str, Any]]
 
 
-def _rows_by_episode(rows: list[AttemptRow]) -> dict[tuple[int, int], list[AttemptRow]]:
+def rows_by_episode(rows: list[AttemptRow]) -> dict[tuple[int, int], list[AttemptRow]]:
+    """(seed, episode) → its attempt rows in attempt order."""
     out: dict[tuple[int, int], list[AttemptRow]] = {}
     for r in rows:
         out.setdefault((r.key.seed, r.key.episode), []).append(r)
@@ -95,7 +96,7 @@ def summarize(attempts: AttemptRows, episodes: EpisodeRows, rng: np.random.Gener
         "outcomes": dict(sorted(Counter(r.outcome for r in attempts).items())),
         "lost_objects": sum(e.lost for e in episodes),
     }
-    firsts = [rows[0].success for rows in _rows_by_episode(attempts).values() if rows]
+    firsts = [rows[0].success for rows in rows_by_episode(attempts).values() if rows]
     summary["first_grasp_success"] = wilson_interval(sum(firsts), len(firsts)).as_dict()
     for col in METRIC_KEYS:
         vals = [r.metrics[col] for r in attempts if r.metrics.get(col) is not None]
@@ -114,8 +115,8 @@ def compare_runs(a_attempts: AttemptRows, a_episodes: EpisodeRows, b_attempts: A
     Returns first-grasp success (McNemar exact + paired bootstrap of the difference) and the paired
     bootstrap of the per-episode cleared fraction.
     """
-    a_first = {k: v[0].success for k, v in _rows_by_episode(attempt_rows(a_attempts)).items() if v}
-    b_first = {k: v[0].success for k, v in _rows_by_episode(attempt_rows(b_attempts)).items() if v}
+    a_first = {k: v[0].success for k, v in rows_by_episode(attempt_rows(a_attempts)).items() if v}
+    b_first = {k: v[0].success for k, v in rows_by_episode(attempt_rows(b_attempts)).items() if v}
     a_ep = {(e.key.seed, e.key.episode): e for e in episode_rows(a_episodes)}
     b_ep = {(e.key.seed, e.key.episode): e for e in episode_rows(b_episodes)}
     shared = sorted(set(a_ep) & set(b_ep))

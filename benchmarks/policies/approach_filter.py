@@ -417,20 +417,21 @@ class ApproachFilter:
             grasps, _ = self.repeats.reorder(obs, survivors)
             grasps, dropped[CANNOT_START] = self.startable(grasps, T_world_cam)
             if len(grasps) and grasps.scores[0] < cfg.min_score:
-                timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
-                reasons = dict(out.reasons)
-                reasons[0] = (f"approach filter: declined, the best executable grasp scores {grasps.scores[0]:.4g} "
-                              f"< min_score {cfg.min_score:g}")
-                return replace(out, grasps=GraspGroup(), reasons=reasons, timings=timings)
+                return _no_grasp(out, t0, f"approach filter: declined, the best executable grasp scores "
+                                          f"{grasps.scores[0]:.4g} < min_score {cfg.min_score:g}")
             if len(grasps):
                 self.repeats.remember(obs, grasps)
                 timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
                 return replace(out, grasps=grasps, timings=timings)
-        timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
         why = ", ".join(f"{n} {what}" for what, n in dropped.items() if n)
-        reasons = dict(out.reasons)
-        reasons[0] = f"approach filter: none of the {len(out.grasps)} proposed grasps is executable ({why})"
-        return replace(out, grasps=GraspGroup(), reasons=reasons, timings=timings)
+        return _no_grasp(out, t0, f"approach filter: none of the {len(out.grasps)} proposed grasps is executable "
+                                  f"({why})")
+
+
+def _no_grasp(out: PolicyOutput, t0: float, reason: str) -> PolicyOutput:
+    """``out`` without grasps, ``reason`` as its ``reasons[0]`` and the filter's time since ``t0``."""
+    timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
+    return replace(out, grasps=GraspGroup(), reasons={**out.reasons, 0: reason}, timings=timings)
 
 
 def mesh_levers(grasps: GraspGroup, meshes: Mapping[int, PredictedMesh], T_world_cam: np.ndarray) -> np.ndarray:

@@ -117,10 +117,9 @@ def centred_widths(local: np.ndarray, depth: np.ndarray, gripper: GripperGeometr
     x, y, z = local[..., 0], local[..., 1], local[..., 2]
     between = ((x >= -gripper.depth_base) & (x <= depth[:, None]) & (np.abs(z) <= gripper.finger_height / 2)
                & (np.abs(y) <= gripper.max_opening))
-    found = between.any(axis=1)
-    hi = np.where(found, np.where(between, y, -np.inf).max(axis=1), 0.0)
-    lo = np.where(found, np.where(between, y, np.inf).min(axis=1), 0.0)
-    return _widths(found, lo, hi, gripper, margin, fit_margin)
+    hi = np.where(between, y, -np.inf).max(axis=1)
+    lo = np.where(between, y, np.inf).min(axis=1)
+    return _widths(between.any(axis=1), lo, hi, gripper, margin, fit_margin)
 
 
 def _widths(found: np.ndarray, lo: np.ndarray, hi: np.ndarray, gripper: GripperGeometry, margin: float,
