@@ -6,22 +6,22 @@ MuJoCo cameras look along −z with +y up; OpenCV cameras look along +z with +y 
 parameters (``sensor_size``, ``focal_pixel``, ``principal_pixel``), so the rendered image obeys the
 configured K exactly.
 
-One GL context per thread is shared by every :class:`FrameRenderer` (EGL contexts are per thread);
-each renderer owns the per-model ``MjrContext`` and ``MjvScene``. Depth and mask come from one render
-pass (segmentation colours in the colour buffer, depth in the depth buffer), RGB from another.
+One GL context per thread is shared by every :class:`FrameRenderer` (EGL contexts are per thread); each
+renderer owns its model's ``MjvScene`` and draws through an ``MjrContext`` shared by the thread's renderers of
+the same setting, with each distinct visual mesh uploaded once (:mod:`sim.gl_lists`). Depth and mask come
+from one render pass (segmentation colours in the colour buffer, depth in the depth buffer), RGB from another.
 """
 
 from __future__ import annotations
 
 import threading
-from contextlib import contextmanager
-from typing import Iterator
 
 import mujoco
 import numpy as np
 import numpy.typing as npt
 
 from sim.config import CameraConfig, DepthNoise
+from sim.gl_lists import SharedDraw, make_context, shared_draw
 
 _CV_TO_MJ = np.diag([1.0, -1.0, -1.0])
 _GL_LOCAL = threading.local()
@@ -64,16 +64,10 @@ def _gl_context() -> object:
     return ctx
 
 
-@contextmanager
-def _uploaded_empty(model: mujoco.MjModel, meshes: np.ndarray) -> Iterator[None]:
-    """While inside, ``meshes`` have no faces and no hull, so a new ``MjrContext`` uploads them empty; the
-    model is restored on exit."""
-    faces, graphs = model.mesh_facenum[meshes].copy(), model.mesh_graphadr[meshes].copy()
-    model.mesh_facenum[meshes], model.mesh_graphadr[meshes] = 0, -1
-    try:
-        yield
-    finally:
-        model.mesh_facenum[meshes], model.mesh_graphadr[meshes] = faces, graphs
+def max_scene_geoms(model: mujoco.MjModel) -> int:
+    """Room in an ``MjvScene`` for every geom, site and tendon of ``model`` plus decorations (a 2000-geom scene
+    took 5.4 ms to allocate, a 500-geom one 1.1 ms)."""
+    return int(model.ngeom + model.nsite + model.ntendon + 64)
 
 
 class FrameRenderer:
@@ -85,18 +79,24 @@ class FrameRenderer:
         undrawn_meshes: ids of meshes only geoms this renderer never shows use (the objects' collision hulls,
             in a hidden geom group for good): they are not uploaded to the GPU (23 of a 5-object scene's
             52 ms renderer context, measured; images identical).
+        share_meshes: draw through the thread's shared context and mesh lists (:mod:`sim.gl_lists`; the
+            meshes a scene shares with earlier ones are not uploaded again); False: a context of its own.
     """
 
     def __init__(self, model: mujoco.MjModel, geom_mask_value: np.ndarray,
-                 undrawn_meshes: npt.ArrayLike = ()) -> None:
+                 undrawn_meshes: npt.ArrayLike = (), share_meshes: bool = True) -> None:
         self._model = model
         self._option = mujoco.MjvOption()
         _gl_context()
-        with _uploaded_empty(model, np.asarray(undrawn_meshes, dtype=np.int64)):
-            self._ctx = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
+        undrawn = np.asarray(undrawn_meshes, dtype=np.int64)
+        self._shared: SharedDraw | None = shared_draw(model, undrawn) if share_meshes else None
+        if self._shared is not None:
+            self._ctx, self._own = self._shared.context, self._shared.own
+        else:
+            self._ctx = self._own = make_context(model, upload=np.setdiff1d(np.arange(model.nmesh), undrawn))
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._ctx)
         self._ctx.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
-        self._scene = mujoco.MjvScene(model, maxgeom=2000)
+        self._scene = mujoco.MjvScene(model, maxgeom=max_scene_geoms(model))
         self._free_cam = mujoco.MjvCamera()
         self._mask_lut = np.asarray(geom_mask_value, dtype=np.int32)
         self._max = (model.vis.global_.offwidth, model.vis.global_.offheight)
@@ -115,6 +115,8 @@ class FrameRenderer:
             cam.fixedcamid = int(camera)
         mujoco.mjv_updateScene(self._model, data, self._option, None, cam, mujoco.mjtCatBit.mjCAT_ALL.value,
                                self._scene)
+        if self._shared is not None:
+            self._shared.remap(self._scene)
 
     def render(self, data: mujoco.MjData, camera: int | mujoco.MjvCamera, width: int, height: int,
                rgb: bool = True, depth: bool = True, mask: bool = True) -> tuple:
@@ -178,12 +180,14 @@ class FrameRenderer:
         return lut
 
     def close(self) -> None:
+        """Frees this renderer's own GL resources (a shared drawing context and its lists stay)."""
         if self._ctx is not None:
             _gl_context()
-            # Unbind this context's framebuffer before freeing it, so the next context starts clean.
-            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_WINDOW.value, self._ctx)
-            self._ctx.free()
-            self._ctx = None
+            if self._own is not None:
+                # Unbind this context's framebuffer before freeing it, so the next context starts clean.
+                mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_WINDOW.value, self._own)
+                self._own.free()
+            self._ctx = self._own = None
 
 
 def apply_depth_noise(depth: np.ndarray, noise: DepthNoise, rng: np.random.Generator) -> np.ndarray:
