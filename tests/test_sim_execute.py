@@ -97,6 +97,26 @@ def test_a_finger_landing_on_a_neighbour_names_the_neighbour():
     assert collision_kind(r.reason) == "hand on another object"
 
 
+def test_the_finger_on_the_neighbour_follows_the_grasp_turned_about_its_approach():
+    # The hand is mirror-symmetric: the same grasp turned 180° about its approach (closing axis reversed) puts the
+    # other finger where the first one was. Left is +closing axis: with box 1 on +x, the left finger lands on it.
+    # (Both policies' collisions name finger_right about 2.5 times as often as finger_left on Clutter-v0; replayed
+    # turned by 180°, 12 of 14 such attempts collided with the other finger: it is the grasps, not the hand.)
+    sim = Simulator([BOX, BOX], [resting_pose(BOX, (0.05, 0.0)), resting_pose(BOX, (0.05 + 0.065, 0.0))],
+                    SimConfig(robot="panda"))
+    sim.settle(0.5)
+    snap = sim.snapshot()
+    R = sim.object_pose(0)[:3, :3] @ R_TOP
+    assert R[:, 1] @ [1.0, 0.0, 0.0] > 0.99  # closing along world +x, towards box 1
+    names = []
+    for turned in (R, R @ np.diag([1.0, -1.0, -1.0])):
+        sim.restore(snap)
+        r = sim.execute(top_grasp(sim, 0, 0.05, R=turned), sim.config.camera.T_world_cam)
+        assert r.outcome is Outcome.COLLISION and not r.flipped, r.reason
+        names.append(r.reason.split("(")[1].split(" on slot 1")[0])
+    assert names == ["finger_left", "finger_right"], names
+
+
 def test_out_of_reach_is_unreachable_with_residual():
     sim = make_sim(BOX, "panda", xy=(0.55, 0.35))
     r = sim.execute(top_grasp(sim, 0, 0.05), sim.config.camera.T_world_cam)
