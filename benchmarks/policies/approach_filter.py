@@ -111,7 +111,9 @@ class ApproachFilterConfig:
     max_tilt_deg: largest angle between a grasp's approach and world −z [deg]; None keeps every angle.
     table_clearance: how far [m] the swept hand may dip below the table top before it counts as a collision.
     meshes: also test the policy's predicted meshes (completion-aware).
-    mesh_tolerance: the hand is shrunk by this much [m] on each side for mesh points.
+    mesh_tolerance: the hand is shrunk by this much [m] on each side for mesh points. 0 (the whole hand), 200 paired
+        Clutter-v0 episodes each on seeds 0 / 1 (GraspFoM, wave 5, fit margin): cleared +0.5 points [−0.4, +1.6] /
+        +0.5 [−0.1, +1.4], `collision` 38 → 30 / 18 → 16 but `slipped` 41 → 33 / 25 → 31; left at 2 mm.
     mesh_min_points: mesh surface points inside the swept hand that make a grasp collide (one voxel's, as for
         the observed points: ``min_points``).
     candidates: most grasps collision-tested (best first, in batches of :data:`BATCH`).
