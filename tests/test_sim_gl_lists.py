@@ -111,3 +111,22 @@ def test_mesh_key_is_the_compiled_content(assets):
     keys_a = {gl_lists.mesh_key(a.model, i) for i in range(a.model.nmesh) if i not in hulls_a}
     keys_b = {gl_lists.mesh_key(b.model, i) for i in range(b.model.nmesh) if i not in hulls_b}
     assert len(keys_a) == 2 and keys_a == keys_b  # the same two meshes, whatever their slots and poses
+
+
+def test_a_second_thread_draws_through_lists_of_its_own(assets):
+    # display lists live in one thread's GL context: a renderer in another thread uploads its own, same images
+    import threading
+
+    sim = _scene(assets[:2], [(0.0, -0.08), (0.06, 0.08)])
+    here, _ = _images(sim, True)
+    out = {}
+
+    def work():
+        out["images"], out["shared"] = _images(sim, True)
+        out["counts"] = gl_lists.shared_counts()
+
+    t = threading.Thread(target=work)
+    t.start()
+    t.join()
+    assert out["shared"] and out["counts"] == {"drawing_contexts": 1, "meshes": 2, "holders": 1}
+    _assert_same(out["images"], here)
