@@ -163,17 +163,15 @@ def shared_draw(model: mujoco.MjModel, undrawn: Sequence[int] | np.ndarray = ())
     for i, k in keys.items():
         if k not in state.lists:
             first.setdefault(k, i)
-    own = None
-    names = dict(state.lists)
+    own, names = None, state.lists
     if first:
         holder = make_context(model, upload=sorted(first.values()), tiny=True)
         new = {k: int(holder.baseMesh) + 2 * i for k, i in first.items()}
-        names.update(new)
         if len(state.lists) + len(new) <= MAX_SHARED_MESHES:
             state.lists.update(new)
             state.holders.append(holder)
         else:
-            own = holder
+            own, names = holder, {**state.lists, **new}
     dataid = np.full(2 * model.nmesh, -1, dtype=np.int64)
     base = int(draw.baseMesh)
     for i, k in keys.items():

@@ -345,14 +345,17 @@ class Simulator:
         return out
 
     # ------------------------------------------------------------------ rendering
+    def undrawn_meshes(self) -> np.ndarray:
+        """Ids of the meshes only the objects' collision hulls use (a hidden geom group: never rendered)."""
+        m, groups = self.model, self._obj_geom_state[2]  # the groups as built (removal hides objects)
+        mesh = m.geom_type == mujoco.mjtGeom.mjGEOM_MESH
+        return np.setdiff1d(m.geom_dataid[mesh & (groups == COLLISION_GROUP)],
+                            m.geom_dataid[mesh & (groups != COLLISION_GROUP)])
+
     @property
     def renderer(self) -> FrameRenderer:
         if self._renderer is None:
-            m, groups = self.model, self._obj_geom_state[2]  # the groups as built (removal hides objects)
-            hulls = (m.geom_type == mujoco.mjtGeom.mjGEOM_MESH) & (groups == COLLISION_GROUP)
-            drawn = (m.geom_type == mujoco.mjtGeom.mjGEOM_MESH) & (groups != COLLISION_GROUP)
-            undrawn = np.setdiff1d(m.geom_dataid[hulls], m.geom_dataid[drawn])
-            self._renderer = FrameRenderer(m, self.index.mask_lut, undrawn_meshes=undrawn)
+            self._renderer = FrameRenderer(self.model, self.index.mask_lut, undrawn_meshes=self.undrawn_meshes())
         return self._renderer
 
     def _view(self, cam, rgb: bool, depth: bool, mask: bool, rng: np.random.Generator | None) -> CameraView:

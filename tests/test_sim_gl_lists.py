@@ -18,21 +18,12 @@ def _scene(assets, xy):
 
 
 def _images(sim, share):
-    r = FrameRenderer(sim.model, sim.index.mask_lut, undrawn_meshes=_hulls(sim), share_meshes=share)
+    r = FrameRenderer(sim.model, sim.index.mask_lut, undrawn_meshes=sim.undrawn_meshes(), share_meshes=share)
     try:
         cam = sim.index.cam_ids["main"]
         return r.render(sim.data, cam, 320, 240), r._shared is not None
     finally:
         r.close()
-
-
-def _hulls(sim):
-    from sim.objects import COLLISION_GROUP
-
-    m = sim.model
-    mesh = m.geom_type == mujoco.mjtGeom.mjGEOM_MESH
-    groups = sim._obj_geom_state[2]
-    return np.setdiff1d(m.geom_dataid[mesh & (groups == COLLISION_GROUP)], m.geom_dataid[mesh & (groups != COLLISION_GROUP)])
 
 
 def _assert_same(a, b):
@@ -76,7 +67,7 @@ def test_meshes_past_the_cap_get_a_context_of_their_own(assets, monkeypatch):
     monkeypatch.setattr(gl_lists, "MAX_SHARED_MESHES", counts["meshes"])
     box = box_asset(extents=(0.04, 0.11, 0.03), name="flat_box")  # a mesh no scene has shown
     other = _scene([box, assets[1]], [(0.0, 0.05), (0.06, -0.08)])
-    r = FrameRenderer(other.model, other.index.mask_lut, undrawn_meshes=_hulls(other))
+    r = FrameRenderer(other.model, other.index.mask_lut, undrawn_meshes=other.undrawn_meshes())
     try:
         assert r._shared is not None and r._shared.own is not None
         cam = other.index.cam_ids["main"]
@@ -107,7 +98,7 @@ def test_a_model_with_a_plane_draws_through_its_own_context():
 def test_mesh_key_is_the_compiled_content(assets):
     a = _scene(assets[:2], [(0.0, -0.08), (0.06, 0.08)])
     b = _scene([assets[1], assets[0]], [(0.05, 0.05), (-0.05, 0.0)])
-    hulls_a, hulls_b = set(_hulls(a)), set(_hulls(b))
+    hulls_a, hulls_b = set(a.undrawn_meshes()), set(b.undrawn_meshes())
     keys_a = {gl_lists.mesh_key(a.model, i) for i in range(a.model.nmesh) if i not in hulls_a}
     keys_b = {gl_lists.mesh_key(b.model, i) for i in range(b.model.nmesh) if i not in hulls_b}
     assert len(keys_a) == 2 and keys_a == keys_b  # the same two meshes, whatever their slots and poses
