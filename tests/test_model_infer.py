@@ -227,6 +227,32 @@ def test_a_grown_field_is_meshed_back_to_the_object():
     assert np.all(np.einsum("ij,ij->i", n, (grown.vertices - centre) / radius(grown)[:, None]) > 0.95)
 
 
+def test_taubin_smoothing_takes_out_stair_steps_and_keeps_the_size():
+    from graspfom.model.mesh import extract_meshes, taubin_smooth
+
+    # a near-binary field (a steep ball): marching cubes puts the vertices at the edges' midpoints, in voxel steps
+    centre, scale, r = np.array([0.0, 0.0, 0.5]), 0.12, 0.03
+    logits = lambda q, rows: torch.clamp(1e4 * (r / (0.5 * scale) - q.norm(dim=-1)), -1.0, 1.0)
+    args = ([scale], [centre], [np.eye(3)])
+    steps = extract_meshes(logits, *args, resolution=48)[0]
+    smooth = extract_meshes(logits, *args, resolution=48, smooth=5)[0]
+    np.testing.assert_array_equal(smooth.faces, steps.faces)
+
+    def radial_agreement(m):  # area-weighted cosine of the face normals with the ball's radial direction
+        tri = m.vertices[m.faces]
+        fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        c = tri.mean(axis=1) - centre
+        return float(np.sum(np.einsum("ij,ij->i", fn, c / np.linalg.norm(c, axis=1, keepdims=True)))
+                     / np.linalg.norm(fn, axis=1).sum())
+
+    radius = lambda m: np.linalg.norm(m.vertices - centre, axis=1).mean()
+    assert radial_agreement(steps) < 0.97 < radial_agreement(smooth)
+    assert abs(radius(smooth) - radius(steps)) < 0.01 * r  # Taubin's inflating step: no shrinking
+    np.testing.assert_array_equal(taubin_smooth(steps.vertices, steps.faces, 0), steps.vertices)
+    lone = np.vstack([steps.vertices, [[1.0, 2.0, 3.0]]])  # a vertex in no face stays where it is
+    assert np.array_equal(taubin_smooth(lone, steps.faces, 3)[-1], [1.0, 2.0, 3.0])
+
+
 def test_meshes_are_cut_to_the_space_above_the_table_and_behind_the_observed_surface():
     from graspfom.model.mesh import above_plane, behind_depth, extract_meshes
 

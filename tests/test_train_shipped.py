@@ -49,3 +49,58 @@ def test_shipped_grasps_beat_random_grasps_on_held_out_views(held_out):
     ap = np.mean([r.ap for r in held_out])
     ap_random = np.mean([r.ap_random for r in held_out])
     assert ap > ap_random, (ap, ap_random)
+
+
+@pytest.fixture(scope="module")
+def completion_pair():
+    """Held-out views 0–1 answered by the shipped checkpoint with and without the completion-aware NMS test."""
+    import gymnasium
+
+    import graspfom  # noqa: F401
+    from benchmarks.datagen.train_eval import scene_objects
+    from benchmarks.metrics.ap import evaluate_grasps
+    from graspfom.seeding import EpisodeStreams
+
+    env = gymnasium.make("GraspFoM-Clutter-v0", object_set="ycb:seen", num_objects=5, width=320, height=240,
+                         robot="floating")
+    policies = {on: GraspFoMPolicy(GraspFoMPolicyConfig(checkpoint=str(SHIPPED_CHECKPOINT), meshes=True,
+                                                        model={"mesh_collision": on})) for on in (True, False)}
+    rows, cache = [], {}
+    for view in VIEWS:
+        obs, info = env.reset(seed=HELD_OUT_SEED, options={"episode": view})
+        objs, T_cam_obj, T_cam_world, _ = scene_objects(env, info, obs, cache)
+        for on, policy in policies.items():
+            policy.reset(EpisodeStreams(HELD_OUT_SEED, view).policy)
+            out = policy(obs)
+            ev = evaluate_grasps(out.grasps, objs, T_cam_obj, T_cam_world)
+            rows.append((on, out, int(ev.collision.sum())))
+    env.close()
+    return rows, policies[True].predictor.config
+
+
+def test_completion_aware_nms_keeps_hands_clear_of_every_decoded_mesh(completion_pair):
+    from graspfom.grasp.approach_check import Obstacles, approach_collides
+    from graspfom.meshes import surface_points
+    from graspfom.model.infer import PHYSICAL_TEST_VOXEL
+    from graspfom.observation import voxel_first
+
+    rows, cfg = completion_pair
+    hits = {True: 0, False: 0}
+    for on, out, _ in rows:
+        assert len(out.grasps) > 0 and len(out.meshes) >= 3
+        surfaces = [surface_points(m) for m in out.meshes.values()]
+        # what the model tests against: every object's decoded surface, the target's own hidden back included
+        points = np.concatenate([s[voxel_first(s, cfg.voxel_size)] for s in surfaces])
+        points = points[voxel_first(points, PHYSICAL_TEST_VOXEL)]
+        hit = approach_collides(Obstacles(points), out.grasps, cfg.hand_open_margin, cfg.hand_pregrasp,
+                                min_points=cfg.mesh_collision_points, clearance=-cfg.mesh_collision_tolerance)
+        hits[on] += int(hit.sum())
+    assert hits[True] == 0
+    assert hits[False] > 0  # the observed cloud alone lets such hands through
+
+
+def test_completion_aware_nms_cuts_graspnet_collisions_on_held_out_views(completion_pair):
+    rows, _ = completion_pair
+    # graspnetAPI's box hand against the true meshes of every object: the hidden geometry the model completed
+    collisions = {on: sum(c for o, _, c in rows if o == on) for on in (True, False)}
+    assert collisions[True] < collisions[False], collisions

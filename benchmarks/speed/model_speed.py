@@ -1,6 +1,7 @@
 """GraspFoM speed: inference per observation (5 YCB objects) and training step time / peak memory.
 
     python -m benchmarks.speed.model_speed [--checkpoint PATH|none] [--threads 2] [--repeats 5] [--batch 8]
+        [--variant 'KEY=VALUE ...' ...]
 
 Prints numbers; asserts nothing. Inference runs the shipped checkpoint by default: this release's inference
 reads the decoded surface (completed widths, meshes refined near the level set, the physical hand tested
@@ -24,6 +25,7 @@ from graspfom.grasp import look_rotation, make_transform
 from graspfom.model import (MODEL_PRESETS, AnchoredDiffusion, GraspFoM, GraspFoMPredictor, ModelConfig,
                             ObjectObservation, collate_objects, collate_targets, fit_anchor_bank, graspfom_losses)
 from graspfom.model.synthetic import AnalyticView, analytic_view, splat_partial_view
+from graspfom.overrides import apply_overrides, parse_overrides
 from graspfom.policy import SHIPPED_CHECKPOINT
 
 YCB_OBJECTS = ("003_cracker_box", "005_tomato_soup_can", "006_mustard_bottle", "011_banana", "025_mug")
@@ -54,6 +56,15 @@ def box_views(config: ModelConfig, n: int, rng: np.random.Generator) -> list[Ana
     return views
 
 
+def _variant(predictor_config: ModelConfig, text: str) -> dict[str, object]:
+    """``"mesh_collision=off mesh_smooth=0"`` → typed inference overrides (names checked by the predictor)."""
+    from dataclasses import fields
+
+    typed = apply_overrides(predictor_config, parse_overrides(text.split()))
+    return {f.name: getattr(typed, f.name) for f in fields(typed)
+            if getattr(typed, f.name) != getattr(predictor_config, f.name)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--preset", choices=sorted(MODEL_PRESETS), default="gfom-S")
@@ -62,6 +73,9 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--train-steps", type=int, default=3)
+    parser.add_argument("--variant", action="append", default=[], metavar="'KEY=VALUE ...'",
+                        help="also time the checkpoint with these inference overrides (repeatable), alternated "
+                             "with the defaults in this run, e.g. --variant 'mesh_collision=off mesh_smooth=0'")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -74,30 +88,47 @@ def main() -> None:
     print(f"preset {args.preset}: {n_params / 1e6:.3f} M parameters, {args.threads} threads")
 
     if args.checkpoint == "none":
-        predictor = GraspFoMPredictor(model)
+        predictors = {"defaults": GraspFoMPredictor(model)}
     else:
-        predictor = GraspFoMPredictor.from_checkpoint(args.checkpoint)
+        predictors = {"defaults": GraspFoMPredictor.from_checkpoint(args.checkpoint)}
         print(f"inference: checkpoint {args.checkpoint}")
+    base = predictors["defaults"].config
+    for text in args.variant:
+        overrides = _variant(base, text)
+        fresh = (GraspFoMPredictor.from_checkpoint(args.checkpoint, overrides) if args.checkpoint != "none"
+                 else GraspFoMPredictor(model, overrides=overrides))
+        predictors[text] = fresh
     observations = ycb_observations(rng)
-    predictor.predict(observations, np.random.default_rng(1))  # warm-up
-    times = []
-    for r in range(args.repeats):
-        t0 = time.perf_counter()
-        preds = predictor.predict(observations, np.random.default_rng(r))
-        times.append(time.perf_counter() - t0)
-    print(f"inference, 5 objects/observation: median {np.median(times):.3f} s, min {min(times):.3f} s "
-          f"(goal <= 0.5 s); grasps per object {[len(p.grasps) for p in preds]}")
-    meshed, stages = [], {}
-    for r in range(args.repeats):  # as in a sweep: every object's mesh (for the metrics and the approach filter)
-        t0 = time.perf_counter()
-        preds = predictor.predict(observations, np.random.default_rng(r), with_mesh=True)
-        meshed.append(time.perf_counter() - t0)
-        for key in ("encode_and_denoise_batch", "mesh_batch"):
-            stages.setdefault(key, []).append(preds[0].timings[key])
-        stages.setdefault("grasps", []).append(sum(p.timings["decode"] for p in preds))
-    print(f"inference with meshes (coarse-to-fine {config.mesh_resolution}^3, every {config.mesh_coarse}th point "
-          f"first): median {np.median(meshed):.3f} s per 5-object observation; stages "
-          + ", ".join(f"{k} {np.median(v):.3f} s" for k, v in stages.items()))
+    for predictor in predictors.values():
+        predictor.predict(observations, np.random.default_rng(1), with_mesh=True)  # warm-up
+    times: dict[str, list[float]] = {k: [] for k in predictors}
+    meshed: dict[str, list[float]] = {k: [] for k in predictors}
+    stages: dict[str, dict[str, list[float]]] = {k: {} for k in predictors}
+    grasps: dict[str, list[int]] = {}
+    for r in range(args.repeats):  # variants alternated, so that drift in the machine's speed hits them alike
+        for name, predictor in predictors.items():
+            t0 = time.perf_counter()
+            preds = predictor.predict(observations, np.random.default_rng(r))
+            times[name].append(time.perf_counter() - t0)
+            grasps[name] = [len(p.grasps) for p in preds]
+            # as in a sweep: every object's mesh (for the metrics and the approach filter)
+            t0 = time.perf_counter()
+            preds = predictor.predict(observations, np.random.default_rng(r), with_mesh=True)
+            meshed[name].append(time.perf_counter() - t0)
+            for key in ("encode_and_denoise_batch", "mesh_batch"):
+                stages[name].setdefault(key, []).append(preds[0].timings[key])
+            stages[name].setdefault("grasps", []).append(sum(p.timings["decode"] for p in preds))
+    for name in predictors:
+        print(f"[{name}] inference, 5 objects/observation: median {np.median(times[name]):.3f} s, min "
+              f"{min(times[name]):.3f} s (goal <= 0.5 s); grasps per object {grasps[name]}")
+        print(f"[{name}] inference with meshes (coarse-to-fine {predictors[name].config.mesh_resolution}^3, every "
+              f"{predictors[name].config.mesh_coarse}th point first): median {np.median(meshed[name]):.3f} s per "
+              "5-object observation; stages "
+              + ", ".join(f"{k} {np.median(v):.3f} s" for k, v in stages[name].items()))
+    if len(predictors) > 1:
+        ref = np.median(meshed["defaults"])
+        for name in list(predictors)[1:]:
+            print(f"with meshes, '{name}' / defaults: {np.median(meshed[name]) / ref:.2f}x")
 
     diffusion = AnchoredDiffusion(config)
     opt = torch.optim.AdamW(model.parameters(), lr=1e-4)

@@ -92,6 +92,9 @@ class ModelConfig:
             0.370 → 0.291 s per 5-object view, one thread); on 200 paired episodes each of Clutter-v0, pile-seen-v2
             and pile-novel-v2 cleared −0.6, +0.3, −0.6 points (every interval across 0), in-loop CD 3.30 → 3.37,
             3.70 → 3.67, 2.34 → 2.32 mm, but NC 85.9 → 85.7, 85.0 → 84.5, 89.2 → 89.4: not the default.
+        mesh_smooth: Taubin smoothing iterations on each decoded mesh (before ``occupancy_dilation``'s shrink;
+            :func:`graspfom.model.mesh.taubin_smooth`): they take out the grid's stair steps, which tilt the face
+            normals; 0: the marching-cubes vertices as they are.
         mesh_table_cut: decoded meshes are cut at the table top (world z = 0, from the camera pose; without one
             nothing is cut): the surface is the intersection of the predicted occupancy with the space above the
             table, closed by a flat face where the object stands on it. Nothing rests below the table, but the
@@ -123,6 +126,13 @@ class ModelConfig:
             cluster, a grasp the filter will let through). 3 mm on 200 paired Clutter-v0 episodes (with the
             filter's defaults): GSR 82.2 → 82.2 %, first grasps 1 vs 2 episodes lifted only without / with
             it — no effect, so 0 by default.
+        mesh_collision: completion-aware pose NMS (with ``collision_hand="physical"``): the swept hand must also
+            be clear of the surface points of every object's decoded mesh (camera frame; the hidden backs and
+            sides of the target and its neighbours, which the observed cloud lacks). Needs the meshes, which
+            ``width_mode="completed"`` decodes anyway.
+        mesh_collision_tolerance: the hand is shrunk by this much [m] on each side for mesh points (a completion a
+            few millimetres too fat must not veto a tight grasp; the approach filter's ``mesh_tolerance``).
+        mesh_collision_points: mesh surface points inside the shrunk hand that make a grasp collide.
     """
 
     latent_channels: int = 8
@@ -177,6 +187,7 @@ class ModelConfig:
     mesh_resolution: int = 48
     mesh_coarse: int = 3
     mesh_refine_margin: float = 2.0
+    mesh_smooth: int = 5
     mesh_table_cut: bool = True
     mesh_free_space: bool = True
     mesh_free_margin: float = 0.01
@@ -187,6 +198,9 @@ class ModelConfig:
     hand_open_margin: float = 0.02
     hand_pregrasp: float = 0.10
     hand_clearance: float = 0.0
+    mesh_collision: bool = True
+    mesh_collision_tolerance: float = 0.002
+    mesh_collision_points: int = 1
 
     def __post_init__(self) -> None:
         for name, allowed in (("prior", PRIOR_KINDS), ("width_mode", WIDTH_MODES), ("view_term", VIEW_TERMS),
@@ -196,7 +210,8 @@ class ModelConfig:
         for name in ("latent_channels", "latent_res", "prior_hidden", "decoder_hidden", "shape_channels",
                      "d_model", "num_heads", "token_pool", "num_points", "min_points", "num_anchors",
                      "num_train_timesteps", "t_max", "num_refine", "diffuser_layers", "num_seeds",
-                     "max_diffusion_points", "collision_points", "mesh_resolution", "mesh_coarse"):
+                     "max_diffusion_points", "collision_points", "mesh_resolution", "mesh_coarse",
+                     "mesh_collision_points"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"ModelConfig.{name} must be a positive integer, got {value!r}")
@@ -225,13 +240,17 @@ class ModelConfig:
             raise ConfigError(f"ModelConfig.num_refine={self.num_refine} must be <= t_init + 1 = {self.t_init + 1}")
         if not 0.0 <= self.depth_min < self.depth_max:
             raise ConfigError(f"ModelConfig needs 0 <= depth_min < depth_max, got {self.depth_min}, {self.depth_max}")
-        for name in ("mesh_table_cut", "mesh_free_space"):
+        for name in ("mesh_table_cut", "mesh_free_space", "mesh_collision"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"ModelConfig.{name} must be a bool, got {getattr(self, name)!r}")
-        for name in ("hand_open_margin", "hand_clearance", "mesh_free_margin", "occupancy_dilation"):
+        for name in ("hand_open_margin", "hand_clearance", "mesh_free_margin", "occupancy_dilation",
+                     "mesh_collision_tolerance"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value) >= 0.0:
                 raise ConfigError(f"ModelConfig.{name} must be a length >= 0, got {value!r}")
+        if isinstance(self.mesh_smooth, bool) or not isinstance(self.mesh_smooth, int) or self.mesh_smooth < 0:
+            raise ConfigError(f"ModelConfig.mesh_smooth must be an integer >= 0 (Taubin iterations), "
+                              f"got {self.mesh_smooth!r}")
         if self.free_samples < 0:
             raise ConfigError(f"ModelConfig.free_samples must be >= 0, got {self.free_samples}")
         if self.box_scale < 1.0:

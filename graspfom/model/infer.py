@@ -12,7 +12,8 @@ surface, which with ``fit_margin`` on each side must fit the opening; the width 
 
 drop hypotheses whose hand contains ``collision_points`` or more observed points of the object or of
 ``scene_points`` (``collision_hand``: by default the physical hand swept along its approach, tested lazily
-inside pose NMS; ``collision_filter`` switches this off), apply pose NMS and return a
+inside pose NMS; ``collision_filter`` switches this off) or — completion-aware, ``mesh_collision`` — surface
+points of any object's decoded mesh (the hidden backs the cloud lacks), apply pose NMS and return a
 :class:`~graspfom.grasp.GraspGroup` in the camera frame, best first. Meshes of all objects are decoded in
 one batch, coarse-to-fine (:func:`graspfom.model.mesh.extract_meshes`), cut to the space above the table and
 behind what the depth image shows (``mesh_table_cut``, ``mesh_free_space``). Bad input never raises: the object
@@ -202,8 +203,9 @@ PHYSICAL_TEST_VOXEL = 0.008
 INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "seed_budget", "updater", "lambda_aff_rank", "lambda_view",
                     "width_margin", "fit_margin",
                     "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution",
-                    "mesh_coarse", "mesh_refine_margin", "mesh_table_cut", "mesh_free_space", "mesh_free_margin",
-                    "width_mode", "view_term", "collision_hand", "hand_open_margin", "hand_pregrasp", "hand_clearance")
+                    "mesh_coarse", "mesh_refine_margin", "mesh_smooth", "mesh_table_cut", "mesh_free_space", "mesh_free_margin",
+                    "width_mode", "view_term", "collision_hand", "hand_open_margin", "hand_pregrasp", "hand_clearance",
+                    "mesh_collision", "mesh_collision_tolerance", "mesh_collision_points")
 
 
 class GraspFoMPredictor:
@@ -311,20 +313,29 @@ class GraspFoMPredictor:
             meshes = list(extract_meshes(lambda q, rows: self.model.h_surf.query(features[rows], q),
                                          [p.scale for p in preps], [p.shift for p in preps],
                                          [p.R_cam_lat for p in preps], cfg.mesh_resolution, cfg.mesh_coarse,
-                                         cfg.mesh_refine_margin, allowed=allowed, shrink=cfg.occupancy_dilation))
+                                         cfg.mesh_refine_margin, allowed=allowed, shrink=cfg.occupancy_dilation,
+                                         smooth=cfg.mesh_smooth))
         t_mesh = time.perf_counter() - t1
         shared = None
         if scene.n > 0 and cfg.collision_hand == "physical":
             shared = Obstacles(scene.data[voxel_first(scene.data, PHYSICAL_TEST_VOXEL)])
+        surfaces: list[np.ndarray | None] = [None] * len(prepared)
+        for b, mesh in enumerate(meshes):
+            if mesh is not None and not mesh.is_empty:
+                s = surface_points(mesh)
+                surfaces[b] = s[voxel_first(s, cfg.voxel_size)]
+        completed = None  # every object's decoded surface: the completion-aware obstacles of pose NMS
+        if cfg.mesh_collision and cfg.collision_filter and cfg.collision_hand == "physical":
+            known = [s for s in surfaces if s is not None and len(s)]
+            if known:  # on the observed cloud's grid: the mesh test costs no more than the cloud's
+                every = np.concatenate(known)
+                completed = Obstacles(every[voxel_first(every, PHYSICAL_TEST_VOXEL)])
         out = []
         for b, (i, prep) in enumerate(prepared):
             t2 = time.perf_counter()
-            surface = None
-            if cfg.width_mode == "completed" and meshes[b] is not None:
-                surface = surface_points(meshes[b])
-                surface = surface[voxel_first(surface, cfg.voxel_size)]
+            surface = surfaces[b] if cfg.width_mode == "completed" else None
             grasps = self._object_grasps(enc, b, phi[b], seeds[b], x0[b], prep, observations[i].object_id, scene,
-                                         T_world_cam, shared, surface)
+                                         T_world_cam, shared, surface, completed)
             reason = "" if len(grasps) else "no grasp hypothesis survived the width and collision tests"
             out.append(ObjectPrediction(grasps=grasps, mesh=meshes[b] if with_mesh else None, reason=reason,
                                         timings={"encode_and_denoise_batch": t_encode, "mesh_batch": t_mesh,
@@ -354,7 +365,8 @@ class GraspFoMPredictor:
 
     def _object_grasps(self, enc: Encoded, b: int, phi: torch.Tensor, seeds: torch.Tensor, x0: torch.Tensor,
                        prep: PreparedObject, object_id: int, scene: cKDTree, T_world_cam: np.ndarray | None,
-                       scene_obstacles: Obstacles | None = None, surface: np.ndarray | None = None) -> GraspGroup:
+                       scene_obstacles: Obstacles | None = None, surface: np.ndarray | None = None,
+                       completed: Obstacles | None = None) -> GraspGroup:
         cfg = self.config
         k = cfg.num_anchors
         R, depth = decode_pose_targets(x0.double().numpy(), cfg)
@@ -394,6 +406,10 @@ class GraspFoMPredictor:
                 g = group[idx]
                 ok = ~approach_collides(obstacles, g, cfg.hand_open_margin, cfg.hand_pregrasp, self.gripper,
                                         min_points=cfg.collision_points, clearance=cfg.hand_clearance)
+                if completed is not None and ok.any():  # only the hands the cloud and the table let through
+                    ok[ok] = ~approach_collides(completed, g[np.nonzero(ok)[0]], cfg.hand_open_margin,
+                                                cfg.hand_pregrasp, self.gripper, min_points=cfg.mesh_collision_points,
+                                                clearance=-cfg.mesh_collision_tolerance)
                 if T_world_cam is not None:
                     ok &= ~approach_below_plane(g.transformed(T_world_cam), cfg.hand_open_margin, cfg.hand_pregrasp,
                                                 gripper=self.gripper)

@@ -3,7 +3,8 @@
 The occupancy logits are evaluated on a ``resolution``³ grid of voxel-centre samples over the latent
 cube p̄ ∈ [-1, 1]³, the zero level set is extracted with scikit-image's ``marching_cubes`` and the
 vertices are mapped back with p = β + (γ / 2) R_cam_lat p̄. A model trained on the objects grown by δ
-(``ModelConfig.occupancy_dilation``) has its vertices moved back inward by δ along their normals (``shrink``).
+(``ModelConfig.occupancy_dilation``) has its vertices moved back inward by δ along their normals (``shrink``),
+after a few Taubin smoothing iterations (``smooth``, :func:`taubin_smooth`) that take out the grid's stair steps.
 3D Gaussian output is out of scope.
 
 :func:`extract_meshes` does it for a batch of objects coarse-to-fine: the logits on every ``coarse``-th
@@ -115,8 +116,34 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
+#: Taubin's pass band: a shrinking step λ and an inflating step μ (|μ| > λ) per iteration (Taubin 1995, k_PB ≈ 0.1).
+TAUBIN_LAMBDA, TAUBIN_MU = 0.5, -0.53
+
+
+def taubin_smooth(vertices: np.ndarray, faces: np.ndarray, iterations: int) -> np.ndarray:
+    """(V, 3) vertices after ``iterations`` Taubin λ|μ steps of the uniform (umbrella) Laplacian over the mesh's
+    edges: marching cubes' voxel-scale stair steps go, the shape's size stays (no shrinking, unlike plain Laplacian
+    smoothing). A vertex in no face stays where it is. Units and frame are the input's."""
+    from scipy.sparse import coo_matrix
+
+    v = np.asarray(vertices, dtype=np.float64)
+    if iterations <= 0 or len(faces) == 0:
+        return v
+    f = np.asarray(faces, dtype=np.int64)
+    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+    adjacency = coo_matrix((np.ones(len(i)), (i, j)), shape=(len(v), len(v))).tocsr()
+    adjacency.data[:] = 1.0  # an edge shared by two faces counts once
+    degree = np.asarray(adjacency.sum(axis=1)).ravel()
+    inverse = np.where(degree > 0, 1.0 / np.maximum(degree, 1.0), 0.0)[:, None]
+    for _ in range(int(iterations)):
+        for step in (TAUBIN_LAMBDA, TAUBIN_MU):
+            v = v + step * (np.where(inverse > 0, adjacency @ v * inverse, v) - v)
+    return v
+
+
 def _mesh_from_volume(volume: np.ndarray, level: float, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray,
-                      allowed: Sequence[AllowedSpace] = (), shrink: float = 0.0) -> PredictedMesh:
+                      allowed: Sequence[AllowedSpace] = (), shrink: float = 0.0, smooth: int = 0) -> PredictedMesh:
     from skimage.measure import marching_cubes  # optional dependency: scikit-image
 
     if allowed:
@@ -129,6 +156,7 @@ def _mesh_from_volume(volume: np.ndarray, level: float, scale: float, shift: np.
     p_bar = verts + (_axis(resolution)[0] - 2.0 / resolution)  # padded index j ↔ voxel centre axis[j − 1]
     vertices = 0.5 * scale * p_bar @ np.asarray(R_cam_lat).T + np.asarray(shift)
     faces = faces[:, ::-1].astype(np.int64).copy()
+    vertices = taubin_smooth(vertices, faces, smooth)
     if shrink:
         vertices = vertices - shrink * vertex_normals(vertices, faces)
     return PredictedMesh(vertices=vertices, faces=faces)
@@ -137,8 +165,9 @@ def _mesh_from_volume(volume: np.ndarray, level: float, scale: float, shift: np.
 @torch.no_grad()
 def extract_mesh(logits_fn: PredictedSurface, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray,
                  resolution: int = 48, level: float = 0.0, chunk: int = 32768,
-                 allowed: Sequence[AllowedSpace] = (), shrink: float = 0.0) -> PredictedMesh:
+                 allowed: Sequence[AllowedSpace] = (), shrink: float = 0.0, smooth: int = 0) -> PredictedMesh:
     """Mesh of {logit > level} on the dense grid; ``logits_fn`` maps (1, Q, 3) p̄ → (1, Q) logits (one object).
+    ``smooth``: Taubin iterations on the vertices (:func:`taubin_smooth`), before ``shrink``.
     ``shrink`` [m]: the vertices are moved inward by it along their normals (a field of the object grown by it).
 
     Returns an empty mesh when the level set does not cross the grid (nothing or everything inside).
@@ -148,7 +177,7 @@ def extract_mesh(logits_fn: PredictedSurface, scale: float, shift: np.ndarray, R
     q = torch.as_tensor(grid, dtype=torch.float32)[None]
     values = torch.cat([logits_fn(q[:, s : s + chunk]) for s in range(0, q.shape[1], chunk)], dim=1)
     volume = values[0].reshape(resolution, resolution, resolution).double().numpy()
-    return _mesh_from_volume(volume, level, scale, shift, R_cam_lat, allowed, shrink)
+    return _mesh_from_volume(volume, level, scale, shift, R_cam_lat, allowed, shrink, smooth)
 
 
 def _refine_indices(coarse_values: np.ndarray, stride: int, resolution: int, level: float, margin: float
@@ -177,7 +206,7 @@ def _refine_indices(coarse_values: np.ndarray, stride: int, resolution: int, lev
 @torch.no_grad()
 def extract_meshes(query: BatchedSurface, scales: Sequence[float], shifts: Sequence[np.ndarray],
                    rotations: Sequence[np.ndarray], resolution: int = 48, coarse: int = 3, margin: float = 2.0,
-                   level: float = 0.0, allowed: Sequence[AllowedSpace] = (), shrink: float = 0.0
+                   level: float = 0.0, allowed: Sequence[AllowedSpace] = (), shrink: float = 0.0, smooth: int = 0
                    ) -> list[PredictedMesh]:
     """Meshes of B objects coarse-to-fine (module docstring); ``query`` gives the logits of a slice of them
     (:data:`BatchedSurface`): all B at once on the coarse lattice, then one object at a time.
@@ -185,13 +214,14 @@ def extract_meshes(query: BatchedSurface, scales: Sequence[float], shifts: Seque
     ``scales`` (γ), ``shifts`` (β) and ``rotations`` (R_cam_lat) place each object's cube in the camera frame.
     ``allowed``: every mesh is cut to these spaces (:data:`AllowedSpace`: above the table, not seen empty).
     ``shrink`` [m]: vertices moved inward by it along their normals (a field of the objects grown by it).
+    ``smooth``: Taubin iterations on each mesh's vertices before the shrink (:func:`taubin_smooth`).
     """
     b = len(scales)
     if b == 0:
         return []
     if coarse <= 1:
         return [extract_mesh(lambda q, i=i: query(q, slice(i, i + 1)), scales[i], shifts[i], rotations[i],
-                             resolution, level, allowed=allowed, shrink=shrink) for i in range(b)]
+                             resolution, level, allowed=allowed, shrink=shrink, smooth=smooth) for i in range(b)]
     n_coarse = -(-(resolution - 1) // coarse) + 1  # coarse lattice reaches (or passes) the last grid index
     axis_c = (np.arange(n_coarse) * coarse + 0.5) / resolution * 2.0 - 1.0
     lattice = np.stack(np.meshgrid(axis_c, axis_c, axis_c, indexing="ij"), -1).reshape(-1, 3)
@@ -207,5 +237,5 @@ def extract_meshes(query: BatchedSurface, scales: Sequence[float], shifts: Seque
         if len(r):
             fine = query(torch.as_tensor(axis[r], dtype=torch.float32)[None], slice(i, i + 1))
             volumes[i][r[:, 0], r[:, 1], r[:, 2]] = fine[0].double().numpy()
-    return [_mesh_from_volume(volumes[i], level, scales[i], shifts[i], rotations[i], allowed, shrink)
+    return [_mesh_from_volume(volumes[i], level, scales[i], shifts[i], rotations[i], allowed, shrink, smooth)
             for i in range(b)]
