@@ -61,7 +61,10 @@ class ModelConfig:
             +6.7] (seed 0) and +2.0 [−0.7, +4.7] (seed 1), pooled +3.0 [+1.2, +4.9], 1643 lifts against 1585;
             GSR 87.5 → 86.0 and 87.9 → 85.5 % (more attempts on the objects left). 64 seeds per object
             everywhere (``num_seeds=64``) instead: cleared +2.8 and −0.2 for twice the grasp decoding; a budget
-            of 320 (64 each on a full pile): seed 0 cleared −1.8 [−4.4, +0.9] against 160.
+            of 320 (64 each on a full pile): seed 0 cleared −1.8 [−4.4, +0.9] against 160. With the
+            completion-aware NMS (``mesh_collision``), 320 is the default: seed 0 cleared +0.4 [−2.0, +2.9] against
+            160, GSR 87.3 → 88.0 %, in-loop AP 34.3 → 36.9; held-out offline AP (``train_eval``, 24 views of seed
+            1000) 50.5 → 55.5 (seen); the grasp stage ~0.06–0.1 s longer per 5-object view (one thread).
         max_diffusion_points: positive points per batch used by the diffusion losses (random subset).
         updater: residual latent updater U_lat on/off (the paper's ablation).
         surf_delta: δ, offset along the normal for H_surf's "outside" sample, in normalised units [-1, 1].
@@ -163,7 +166,7 @@ class ModelConfig:
     depth_max: float = 0.04
     diffuser_layers: int = 2
     num_seeds: int = 32
-    seed_budget: int | None = 160
+    seed_budget: int | None = 320
     max_diffusion_points: int = 1024
     updater: bool = True
     surf_delta: float = 0.06
