@@ -64,7 +64,7 @@ class ModelConfig:
             of 320 (64 each on a full pile): seed 0 cleared −1.8 [−4.4, +0.9] against 160. With the
             completion-aware NMS (``mesh_collision``), 320 is the default: seed 0 cleared +0.4 [−2.0, +2.9] against
             160, GSR 87.3 → 88.0 %, in-loop AP 34.3 → 36.9; held-out offline AP (``train_eval``, 24 views of seed
-            1000) 50.5 → 55.5 (seen); the grasp stage ~0.06–0.1 s longer per 5-object view (one thread).
+            1000) 50.5 → 55.5 (seen); with both, the grasp stage of a 5-object view 0.116 → 0.273 s (one thread).
         max_diffusion_points: positive points per batch used by the diffusion losses (random subset).
         updater: residual latent updater U_lat on/off (the paper's ablation).
         surf_delta: δ, offset along the normal for H_surf's "outside" sample, in normalised units [-1, 1].

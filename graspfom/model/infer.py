@@ -203,9 +203,9 @@ PHYSICAL_TEST_VOXEL = 0.008
 INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "seed_budget", "updater", "lambda_aff_rank", "lambda_view",
                     "width_margin", "fit_margin",
                     "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution",
-                    "mesh_coarse", "mesh_refine_margin", "mesh_smooth", "mesh_table_cut", "mesh_free_space", "mesh_free_margin",
-                    "width_mode", "view_term", "collision_hand", "hand_open_margin", "hand_pregrasp", "hand_clearance",
-                    "mesh_collision", "mesh_collision_tolerance", "mesh_collision_points")
+                    "mesh_coarse", "mesh_refine_margin", "mesh_smooth", "mesh_table_cut", "mesh_free_space",
+                    "mesh_free_margin", "width_mode", "view_term", "collision_hand", "hand_open_margin", "hand_pregrasp",
+                    "hand_clearance", "mesh_collision", "mesh_collision_tolerance", "mesh_collision_points")
 
 
 class GraspFoMPredictor:
@@ -327,7 +327,7 @@ class GraspFoMPredictor:
         completed = None  # every object's decoded surface: the completion-aware obstacles of pose NMS
         if cfg.mesh_collision and cfg.collision_filter and cfg.collision_hand == "physical":
             known = [s for s in surfaces if s is not None and len(s)]
-            if known:  # on the observed cloud's grid: the mesh test costs no more than the cloud's
+            if known:  # on the observed cloud's 8 mm grid (on the 5 mm one it cost several times as much)
                 every = np.concatenate(known)
                 completed = Obstacles(every[voxel_first(every, PHYSICAL_TEST_VOXEL)])
         out = []

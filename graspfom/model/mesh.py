@@ -116,7 +116,7 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
-#: Taubin's pass band: a shrinking step λ and an inflating step μ (|μ| > λ) per iteration (Taubin 1995, k_PB ≈ 0.1).
+#: Taubin's steps per iteration: a shrinking one λ and an inflating one μ, |μ| > λ (Taubin 1995; pass band k ≈ 0.1).
 TAUBIN_LAMBDA, TAUBIN_MU = 0.5, -0.53
 
 
