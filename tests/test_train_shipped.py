@@ -79,20 +79,16 @@ def completion_pair():
 
 
 def test_completion_aware_nms_keeps_hands_clear_of_every_decoded_mesh(completion_pair):
-    from graspfom.grasp.approach_check import Obstacles, approach_collides
-    from graspfom.meshes import surface_points
-    from graspfom.model.infer import PHYSICAL_TEST_VOXEL
-    from graspfom.observation import voxel_first
+    from graspfom.grasp.approach_check import approach_collides
+    from graspfom.model.infer import completed_obstacles, decoded_surface
 
     rows, cfg = completion_pair
     hits = {True: 0, False: 0}
     for on, out, _ in rows:
         assert len(out.grasps) > 0 and len(out.meshes) >= 3
-        surfaces = [surface_points(m) for m in out.meshes.values()]
         # what the model tests against: every object's decoded surface, the target's own hidden back included
-        points = np.concatenate([s[voxel_first(s, cfg.voxel_size)] for s in surfaces])
-        points = points[voxel_first(points, PHYSICAL_TEST_VOXEL)]
-        hit = approach_collides(Obstacles(points), out.grasps, cfg.hand_open_margin, cfg.hand_pregrasp,
+        obstacles = completed_obstacles([decoded_surface(m, cfg.voxel_size) for m in out.meshes.values()])
+        hit = approach_collides(obstacles, out.grasps, cfg.hand_open_margin, cfg.hand_pregrasp,
                                 min_points=cfg.mesh_collision_points, clearance=-cfg.mesh_collision_tolerance)
         hits[on] += int(hit.sum())
     assert hits[True] == 0

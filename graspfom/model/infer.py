@@ -208,6 +208,23 @@ INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "seed_budget", "updater
                     "hand_clearance", "mesh_collision", "mesh_collision_tolerance", "mesh_collision_points")
 
 
+def decoded_surface(mesh: PredictedMesh, voxel: float) -> np.ndarray:
+    """(M, 3) surface points of a decoded mesh (camera frame [m]), the first of each ``voxel`` [m] cell."""
+    points = surface_points(mesh)
+    return points[voxel_first(points, voxel)] if len(points) else points
+
+
+def completed_obstacles(surfaces: Sequence[np.ndarray | None]) -> Obstacles | None:
+    """The completion-aware obstacles of pose NMS (``ModelConfig.mesh_collision``): every object's decoded surface
+    (:func:`decoded_surface`) on the observed cloud's :data:`PHYSICAL_TEST_VOXEL` grid (on a 5 mm grid the test
+    cost several times as much); None when no object has a surface."""
+    known = [s for s in surfaces if s is not None and len(s)]
+    if not known:
+        return None
+    every = np.concatenate(known)
+    return Obstacles(every[voxel_first(every, PHYSICAL_TEST_VOXEL)])
+
+
 class GraspFoMPredictor:
     """Batched per-object inference with a trained :class:`GraspFoM`.
 
@@ -319,17 +336,11 @@ class GraspFoMPredictor:
         shared = None
         if scene.n > 0 and cfg.collision_hand == "physical":
             shared = Obstacles(scene.data[voxel_first(scene.data, PHYSICAL_TEST_VOXEL)])
+        mesh_test = cfg.mesh_collision and cfg.collision_filter and cfg.collision_hand == "physical"
         surfaces: list[np.ndarray | None] = [None] * len(prepared)
-        for b, mesh in enumerate(meshes):
-            if mesh is not None and not mesh.is_empty:
-                s = surface_points(mesh)
-                surfaces[b] = s[voxel_first(s, cfg.voxel_size)]
-        completed = None  # every object's decoded surface: the completion-aware obstacles of pose NMS
-        if cfg.mesh_collision and cfg.collision_filter and cfg.collision_hand == "physical":
-            known = [s for s in surfaces if s is not None and len(s)]
-            if known:  # on the observed cloud's 8 mm grid (on the 5 mm one it cost several times as much)
-                every = np.concatenate(known)
-                completed = Obstacles(every[voxel_first(every, PHYSICAL_TEST_VOXEL)])
+        if mesh_test or cfg.width_mode == "completed":
+            surfaces = [None if m is None else decoded_surface(m, cfg.voxel_size) for m in meshes]
+        completed = completed_obstacles(surfaces) if mesh_test else None
         out = []
         for b, (i, prep) in enumerate(prepared):
             t2 = time.perf_counter()
