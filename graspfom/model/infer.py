@@ -37,6 +37,7 @@ from graspfom.grasp.gripper import DEFAULT_GRIPPER, GripperGeometry
 from graspfom.model.anchors import decode_pose_targets
 from graspfom.model.batching import PreparedObject, collate_objects, prepare_object
 from graspfom.model.checkpoint import load_checkpoint
+from graspfom.model import kernels
 from graspfom.model.config import ModelConfig
 from graspfom.model.diffusion import AnchoredDiffusion
 from graspfom.meshes import surface_points
@@ -139,24 +140,14 @@ def centred_widths_by_seed(points: np.ndarray, R: np.ndarray, t: np.ndarray, dep
                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`centred_widths` of the (P, 3) camera-frame ``points`` in H = S·k hands whose origins come in runs
     of ``k`` equal rows of ``t`` (the hypotheses of one seed point), without the (H, P, 3) array: each seed
-    moves only the points within reach of its closing region (a KD-tree ball) into its k frames, in one
-    product. Same widths, offsets and fits as :func:`centred_widths` of ``hand_frame_points(points, R, t)``."""
-    h = len(t)
-    lo, hi = np.full(h, np.inf), np.full(h, -np.inf)
-    if h and len(points):
-        reach_x = max(gripper.depth_base, float(depth.max()))
-        radius = float(np.sqrt(reach_x**2 + gripper.max_opening**2 + (gripper.finger_height / 2) ** 2))
-        tree = cKDTree(points)  # the ball is grown by a hair so that a point exactly at its radius is not lost
-        for s, near in enumerate(tree.query_ball_point(t[::k], r=radius * (1 + 1e-9), return_sorted=False)):
-            if not near:
-                continue
-            rows = slice(s * k, (s + 1) * k)
-            local = (points[near] - t[s * k]) @ R[rows].transpose(1, 0, 2).reshape(3, -1)  # (n, k·3)
-            x, y, z = local[:, 0::3], local[:, 1::3], local[:, 2::3]  # (n, k) each
-            between = ((x >= -gripper.depth_base) & (x <= depth[rows]) & (np.abs(z) <= gripper.finger_height / 2)
-                       & (np.abs(y) <= gripper.max_opening))
-            lo[rows] = np.min(y, axis=0, initial=np.inf, where=between)
-            hi[rows] = np.max(y, axis=0, initial=-np.inf, where=between)
+    moves only the points within reach of its closing region (a ball) into its k frames, one point at a time
+    (:func:`graspfom.model.kernels.closing_extents`). The widths, offsets and fits of :func:`centred_widths` of
+    ``hand_frame_points(points, R, t)`` (up to the last bit of a coordinate)."""
+    reach_x = max(gripper.depth_base, float(depth.max())) if len(depth) else gripper.depth_base
+    radius = float(np.sqrt(reach_x**2 + gripper.max_opening**2 + (gripper.finger_height / 2) ** 2))
+    # the ball is grown by a hair so that a point exactly at its radius is not lost
+    lo, hi = kernels.closing_extents(points, R, t, depth, k, gripper.depth_base, gripper.finger_height / 2,
+                                     gripper.max_opening, radius * (1 + 1e-9))
     return _widths(np.isfinite(lo), lo, hi, gripper, margin, fit_margin)
 
 
@@ -415,15 +406,20 @@ class GraspFoMPredictor:
 
             def free(idx: np.ndarray) -> np.ndarray:
                 g = group[idx]
-                ok = ~approach_collides(obstacles, g, cfg.hand_open_margin, cfg.hand_pregrasp, self.gripper,
-                                        min_points=cfg.collision_points, clearance=cfg.hand_clearance)
-                if completed is not None and ok.any():  # only the hands the cloud and the table let through
-                    ok[ok] = ~approach_collides(completed, g[np.nonzero(ok)[0]], cfg.hand_open_margin,
-                                                cfg.hand_pregrasp, self.gripper, min_points=cfg.mesh_collision_points,
-                                                clearance=-cfg.mesh_collision_tolerance)
-                if T_world_cam is not None:
-                    ok &= ~approach_below_plane(g.transformed(T_world_cam), cfg.hand_open_margin, cfg.hand_pregrasp,
-                                                gripper=self.gripper)
+                ok = np.ones(len(g), dtype=bool)
+                if T_world_cam is not None:  # the exact plane test first: it is the cheapest and drops the most
+                    ok = ~approach_below_plane(g.transformed(T_world_cam), cfg.hand_open_margin, cfg.hand_pregrasp,
+                                               gripper=self.gripper)
+                if ok.any():
+                    rest = np.nonzero(ok)[0]
+                    ok[rest] = ~approach_collides(obstacles, g[rest], cfg.hand_open_margin, cfg.hand_pregrasp,
+                                                  self.gripper, min_points=cfg.collision_points,
+                                                  clearance=cfg.hand_clearance)
+                if completed is not None and ok.any():  # only the hands the table and the cloud let through
+                    rest = np.nonzero(ok)[0]
+                    ok[rest] = ~approach_collides(completed, g[rest], cfg.hand_open_margin, cfg.hand_pregrasp,
+                                                  self.gripper, min_points=cfg.mesh_collision_points,
+                                                  clearance=-cfg.mesh_collision_tolerance)
                 return ok
 
             # 32 per collision call: the same kept grasps as 8 (NMS of the accepted ones either way), fewer calls;
