@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Iterator
 import numpy as np
 import numpy.typing as npt
 
+from graspfom.grasp import kernels
 from graspfom.grasp.group import GraspGroup
 from graspfom.grasp.gripper import DEFAULT_GRIPPER, WRIST_LENGTH, WRIST_RADIUS, GripperGeometry
 
@@ -65,10 +66,6 @@ def closing_box(grasps: GraspGroup, open_margin: float, gripper: GripperGeometry
     return (np.stack([d - L, -half, -h / 2 * ones], axis=1), np.stack([d, half, h / 2 * ones], axis=1))
 
 
-#: Grasps whose frames :meth:`Obstacles.counts_in` moves every point into at once (grasps with distinct origins).
-DENSE_CHUNK = 32
-
-
 class Obstacles:
     """Points (a scene cloud, mesh surface samples; one frame) indexed once for many swept-hand tests.
 
@@ -94,9 +91,9 @@ class Obstacles:
         """(N,) number of points strictly inside a box of :func:`swept_boxes` of each grasp.
 
         Grasps that share their origin (the candidates of one label point) share one KD-tree query of the
-        points within reach; grasps with distinct origins move every point into their frames,
-        :data:`DENSE_CHUNK` grasps per matrix product, and test the boxes only where the points fall inside
-        the boxes' bounding box (on piles this is ~2x faster than a KD-tree query per grasp).
+        points within reach; grasps with distinct origins look at every point (on piles a KD-tree query per grasp
+        costs more than it saves). Each point is tested against the boxes' bounding box first
+        (:func:`graspfom.grasp.kernels.box_counts`).
         """
         return self.counts_in(grasps, list(swept_boxes(grasps, open_margin, pregrasp, gripper, clearance)))
 
@@ -104,58 +101,26 @@ class Obstacles:
         """(N,) number of points strictly inside any of ``boxes`` (``(lo, hi)`` (N, 3) corners in each grasp's
         frame, as :func:`swept_boxes` and :func:`closing_box` give them)."""
         n = len(grasps)
-        out = np.zeros(n, dtype=np.int64)
         if n == 0 or len(self.points) == 0:
-            return out
+            return np.zeros(n, dtype=np.int64)
         t, R = grasps.translations, grasps.rotations
-        order = np.lexsort(t.T[::-1])  # equal origins side by side, each run in index order
-        starts = np.r_[True, np.any(np.diff(t[order], axis=0) != 0, axis=1)]
-        if np.count_nonzero(starts) * 2 <= n:  # many grasps per origin: one product per origin
-            inverse = np.empty(n, dtype=np.int64)
-            inverse[order] = np.cumsum(starts) - 1  # each grasp's origin, numbered in sorted order
-            return self._counts_by_origin(grasps, order[starts], inverse, boxes)
         lo = np.stack([b[0] for b in boxes], axis=1)  # (N, boxes, 3)
         hi = np.stack([b[1] for b in boxes], axis=1)
-        outer_lo, outer_hi = lo.min(axis=1), hi.max(axis=1)  # (N, 3) the boxes' bounding box
-        for s in range(0, n, DENSE_CHUNK):  # every point in the frames of a chunk of grasps: one product
-            g = slice(s, min(n, s + DENSE_CHUNK))
-            offset = np.einsum("gi,gij->gj", t[g], R[g]).reshape(-1)
-            local = (self.points @ R[g].transpose(1, 0, 2).reshape(3, -1) - offset).reshape(len(self.points), -1, 3)
-            x, y, z = local[..., 0], local[..., 1], local[..., 2]  # (P, G) each
-            a, b = outer_lo[g], outer_hi[g]
-            near = (x > a[:, 0]) & (x < b[:, 0]) & (y > a[:, 1]) & (y < b[:, 1]) & (z > a[:, 2]) & (z < b[:, 2])
-            p, j = np.nonzero(near)
-            if len(p) == 0:
-                continue
-            x, y, z = x[p, j], y[p, j], z[p, j]
-            inside = np.zeros(len(p), dtype=bool)
-            for a, b in zip(lo[s + j].transpose(1, 0, 2), hi[s + j].transpose(1, 0, 2)):  # one box at a time
-                inside |= (x > a[:, 0]) & (x < b[:, 0]) & (y > a[:, 1]) & (y < b[:, 1]) & (z > a[:, 2]) & (z < b[:, 2])
-            out[g] = np.bincount(j[inside], minlength=g.stop - g.start)
-        return out
-
-    def _counts_by_origin(self, grasps: GraspGroup, first: np.ndarray, inverse: np.ndarray,
-                          boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        order = np.lexsort(t.T[::-1])  # equal origins side by side
+        starts = np.r_[True, np.any(np.diff(t[order], axis=0) != 0, axis=1)]
+        if np.count_nonzero(starts) * 2 > n:  # mostly distinct origins: every grasp looks at every point
+            return kernels.box_counts(self.points, R, t, lo, hi)
+        inverse = np.empty(n, dtype=np.int64)
+        inverse[order] = np.cumsum(starts) - 1  # each grasp's origin, numbered in sorted order
+        first = order[starts]
         centres, radii = _bounds(grasps, boxes)
-        t, R = grasps.translations, grasps.rotations
         reach = np.zeros(len(first))
         np.maximum.at(reach, inverse, np.linalg.norm(centres - t, axis=1) + radii)
-        out = np.zeros(len(grasps), dtype=np.int64)
-        order = np.argsort(inverse, kind="stable")
-        groups = np.split(order, np.cumsum(np.bincount(inverse, minlength=len(first)))[:-1])
-        for o, near in enumerate(self.tree.query_ball_point(t[first], reach, return_sorted=False)):
-            if not near:
-                continue
-            rows = groups[o]
-            local = (self.points[near] - t[first[o]]) @ R[rows].transpose(1, 0, 2).reshape(3, -1)  # (P, G·3)
-            x, y, z = local[:, 0::3], local[:, 1::3], local[:, 2::3]  # (P, G) each
-            inside = np.zeros(x.shape, dtype=bool)
-            for b_lo, b_hi in boxes:
-                lo, hi = b_lo[rows], b_hi[rows]
-                inside |= ((x > lo[:, 0]) & (x < hi[:, 0]) & (y > lo[:, 1]) & (y < hi[:, 1]) & (z > lo[:, 2])
-                           & (z < hi[:, 2]))
-            out[rows] = np.count_nonzero(inside, axis=0)
-        return out
+        near = self.tree.query_ball_point(t[first], reach, return_sorted=False)  # one query per origin
+        sizes = np.fromiter((len(x) for x in near), dtype=np.int64, count=len(near))
+        index = np.concatenate([np.asarray(x, dtype=np.int64) for x in near]) if sizes.sum() else np.zeros(0, np.int64)
+        end = np.cumsum(sizes)
+        return kernels.box_counts(self.points, R, t, lo, hi, index, (end - sizes)[inverse], end[inverse])
 
 
 def _bounds(grasps: GraspGroup, boxes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:

@@ -31,13 +31,13 @@ import numpy as np
 import torch
 from scipy.spatial import cKDTree
 
+from graspfom.grasp import kernels
 from graspfom.grasp.approach_check import Obstacles, approach_below_plane, approach_collides, off_table
 from graspfom.grasp.group import GraspGroup
 from graspfom.grasp.gripper import DEFAULT_GRIPPER, GripperGeometry
 from graspfom.model.anchors import decode_pose_targets
 from graspfom.model.batching import PreparedObject, collate_objects, prepare_object
 from graspfom.model.checkpoint import load_checkpoint
-from graspfom.model import kernels
 from graspfom.model.config import ModelConfig
 from graspfom.model.diffusion import AnchoredDiffusion
 from graspfom.meshes import surface_points
@@ -141,7 +141,7 @@ def centred_widths_by_seed(points: np.ndarray, R: np.ndarray, t: np.ndarray, dep
     """:func:`centred_widths` of the (P, 3) camera-frame ``points`` in H = S·k hands whose origins come in runs
     of ``k`` equal rows of ``t`` (the hypotheses of one seed point), without the (H, P, 3) array: each seed
     moves only the points within reach of its closing region (a ball) into its k frames, one point at a time
-    (:func:`graspfom.model.kernels.closing_extents`). The widths, offsets and fits of :func:`centred_widths` of
+    (:func:`graspfom.grasp.kernels.closing_extents`). The widths, offsets and fits of :func:`centred_widths` of
     ``hand_frame_points(points, R, t)`` (up to the last bit of a coordinate)."""
     reach_x = max(gripper.depth_base, float(depth.max())) if len(depth) else gripper.depth_base
     radius = float(np.sqrt(reach_x**2 + gripper.max_opening**2 + (gripper.finger_height / 2) ** 2))

@@ -1,0 +1,118 @@
+"""Compiled loops over points in grasp frames (numba): the swept-hand test's point counts and the model's widths.
+
+Both move camera-frame points into grasp frames (columns of ``R``: approach x, closing y, z) one point at a
+time and never build the (grasps × points × 3) arrays numpy needs: a point is dropped at the first bound it
+fails. :func:`box_counts` counts the points strictly inside any of a grasp's boxes
+(:meth:`graspfom.grasp.approach_check.Obstacles.counts_in`); :func:`closing_extents` gives the extent along the
+closing axis of the points inside each hand's closing region (the model's widths,
+:func:`graspfom.model.infer.centred_widths_by_seed`). Compiled on first use and cached on disk (``cache=True``:
+a later process loads the machine code instead of compiling it); numba is imported only then, ~0.7 s once per
+process with its own start-up, so a worker that never tests a hand never pays for it. Lengths in metres;
+float64 throughout. Counts equal numpy's on 8.5k GraspFoM, antipodal and oracle calls of Clutter-v0 (a point
+exactly on a box face could count differently); the extents agree with numpy to the last bit of a coordinate,
+which sends 4 of 12 Clutter-v0 GraspFoM episodes down another path in physics (200 paired episodes: cleared
+−0.1 points [−0.9, +0.7], first grasps 0 vs 0).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Callable
+
+import numpy as np
+
+
+@functools.cache
+def _loops() -> tuple[Callable[..., None], Callable[..., None]]:
+    """The compiled loops of :func:`closing_extents` and :func:`box_counts` (they write their outputs in place),
+    built on first use."""
+    import numba
+
+    jit = numba.njit(cache=True, nogil=True)
+
+    @jit
+    def extents(points, R, t, depth, k, depth_base, half_height, max_opening, radius2, lo, hi):
+        for s in range(t.shape[0] // k):
+            o0, o1, o2 = t[s * k, 0], t[s * k, 1], t[s * k, 2]
+            for p in range(points.shape[0]):
+                d0, d1, d2 = points[p, 0] - o0, points[p, 1] - o1, points[p, 2] - o2
+                if d0 * d0 + d1 * d1 + d2 * d2 > radius2:
+                    continue
+                for j in range(s * k, s * k + k):
+                    z = d0 * R[j, 0, 2] + d1 * R[j, 1, 2] + d2 * R[j, 2, 2]
+                    if z > half_height or z < -half_height:
+                        continue
+                    x = d0 * R[j, 0, 0] + d1 * R[j, 1, 0] + d2 * R[j, 2, 0]
+                    if x < -depth_base or x > depth[j]:
+                        continue
+                    y = d0 * R[j, 0, 1] + d1 * R[j, 1, 1] + d2 * R[j, 2, 1]
+                    if y > max_opening or y < -max_opening:
+                        continue
+                    lo[j] = min(lo[j], y)
+                    hi[j] = max(hi[j], y)
+
+    @jit
+    def counts(points, index, begin, end, R, t, lo, hi, outer_lo, outer_hi, out):
+        for g in range(t.shape[0]):
+            count = 0
+            for m in range(begin[g], end[g]):
+                p = index[m] if index.shape[0] else m
+                d0, d1, d2 = points[p, 0] - t[g, 0], points[p, 1] - t[g, 1], points[p, 2] - t[g, 2]
+                y = d0 * R[g, 0, 1] + d1 * R[g, 1, 1] + d2 * R[g, 2, 1]
+                if not (outer_lo[g, 1] < y < outer_hi[g, 1]):
+                    continue
+                z = d0 * R[g, 0, 2] + d1 * R[g, 1, 2] + d2 * R[g, 2, 2]
+                if not (outer_lo[g, 2] < z < outer_hi[g, 2]):
+                    continue
+                x = d0 * R[g, 0, 0] + d1 * R[g, 1, 0] + d2 * R[g, 2, 0]
+                if not (outer_lo[g, 0] < x < outer_hi[g, 0]):
+                    continue
+                for b in range(lo.shape[1]):
+                    if (lo[g, b, 0] < x < hi[g, b, 0] and lo[g, b, 1] < y < hi[g, b, 1]
+                            and lo[g, b, 2] < z < hi[g, b, 2]):
+                        count += 1
+                        break
+            out[g] = count
+
+    return extents, counts
+
+
+def closing_extents(points: np.ndarray, R: np.ndarray, t: np.ndarray, depth: np.ndarray, k: int, depth_base: float,
+                    half_height: float, max_opening: float, radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) (H,): the smallest and largest closing coordinate y of the (P, 3) ``points`` inside each of H hands'
+    closing region (x ∈ [−depth_base, depth], |z| ≤ half_height, |y| ≤ max_opening; grasp frame ``R``, origin ``t``),
+    +inf / −inf where none is. The hands come in runs of ``k`` with one origin (``t[s·k]``); only points within
+    ``radius`` of it are looked at (a ball that must hold the region)."""
+    h = len(t)
+    lo, hi = np.full(h, np.inf), np.full(h, -np.inf)
+    if h and len(points):
+        _loops()[0](_f64(points), _f64(R), _f64(t), _f64(depth), int(k), float(depth_base), float(half_height),
+                    float(max_opening), float(radius) ** 2, lo, hi)
+    return lo, hi
+
+
+def box_counts(points: np.ndarray, R: np.ndarray, t: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+               index: np.ndarray | None = None, begin: np.ndarray | None = None, end: np.ndarray | None = None
+               ) -> np.ndarray:
+    """(N,) number of the (P, 3) ``points`` strictly inside any of the (N, B, 3) boxes ``lo``..``hi`` of each of N
+    grasps (grasp frame ``R`` (N, 3, 3), origin ``t`` (N, 3)); each point is tested against the boxes' bounding box
+    first. With ``index``, grasp g looks only at the points ``index[begin[g]:end[g]]`` (its neighbours); without,
+    at every point."""
+    n = len(t)
+    out = np.zeros(n, dtype=np.int64)
+    if n == 0 or len(points) == 0:
+        return out
+    if index is None:
+        index, begin, end = np.zeros(0, dtype=np.int64), np.zeros(n, dtype=np.int64), np.full(n, len(points))
+    lo, hi = _f64(lo), _f64(hi)
+    _loops()[1](_f64(points), _i64(index), _i64(begin), _i64(end), _f64(R), _f64(t), lo, hi,
+                np.ascontiguousarray(lo.min(axis=1)), np.ascontiguousarray(hi.max(axis=1)), out)
+    return out
+
+
+def _i64(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.int64)
+
+
+def _f64(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float64)
