@@ -68,7 +68,7 @@ class GraspFoMPolicyConfig:
     preset: a ``graspfom.model.MODEL_PRESETS`` name the checkpoint must have been trained with: a checkpoint
         whose config differs is refused, naming each differing field (None: any config; the fields its data
         decided, ``graspfom.model.DATA_FIELDS``, are not compared).
-    model: inference-time ModelConfig overrides (``graspfom.model.infer.INFERENCE_FIELDS``).
+    model: inference-time ModelConfig overrides (``graspfom.model.INFERENCE_FIELDS``).
     """
 
     checkpoint: str | None = None

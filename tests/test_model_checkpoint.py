@@ -76,3 +76,20 @@ def test_corrupt_or_missing_file(tmp_path):
         load_checkpoint(path)
     with pytest.raises(CheckpointError, match="does not exist"):
         load_checkpoint(tmp_path / "nope.pt")
+
+
+def test_inference_settings_are_rewritten_and_nothing_else(tmp_path):
+    from graspfom.model import with_inference_settings
+
+    path = save_checkpoint(tmp_path / "m.pt", model_with_weights(), step=3, data_hash="abc")
+    out = with_inference_settings(path, tmp_path / "n.pt", {"mesh_resolution": 24, "seed_budget": None})
+    before, after = torch.load(path, weights_only=True), torch.load(out, weights_only=True)
+    assert after["config"] == {**before["config"], "mesh_resolution": 24, "seed_budget": None}
+    assert after["step"] == 3 and after["data_hash"] == "abc" and torch.equal(after["anchors"], before["anchors"])
+    assert all(torch.equal(after["model"][k], v) for k, v in before["model"].items())
+    assert load_checkpoint(out)[0].config.mesh_resolution == 24
+    with pytest.raises(ValueError, match="d_model"):  # the weights depend on it
+        with_inference_settings(path, tmp_path / "x.pt", {"d_model": 64})
+    with pytest.raises(ValueError, match="mesh_smooth"):
+        with_inference_settings(path, tmp_path / "x.pt", {"mesh_smooth": -1})
+    assert not (tmp_path / "x.pt").exists()

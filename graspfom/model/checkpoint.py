@@ -17,7 +17,7 @@ from typing import Any
 import torch
 
 from graspfom.errors import CacheError
-from graspfom.model.config import ModelConfig, config_differences
+from graspfom.model.config import INFERENCE_FIELDS, ModelConfig, config_differences
 from graspfom.model.net import GraspFoM
 
 FORMAT_VERSION = 1
@@ -43,12 +43,40 @@ def checkpoint_dict(model: GraspFoM, step: int = 0, metrics: dict[str, float] | 
 
 def save_checkpoint(path: str | os.PathLike[str], model: GraspFoM, **kwargs: Any) -> Path:
     """Writes :func:`checkpoint_dict` atomically (temp file + rename); kwargs as there."""
+    return _write(path, checkpoint_dict(model, **kwargs))
+
+
+def with_inference_settings(path: str | os.PathLike[str], out: str | os.PathLike[str],
+                            settings: dict[str, Any]) -> Path:
+    """Writes the checkpoint at ``path`` to ``out`` with new stored values of :data:`INFERENCE_FIELDS` (the
+    defaults it is read with); weights, anchors and every other field unchanged (a field it does not store keeps
+    taking :class:`ModelConfig`'s default). E.g. the shipped checkpoint's
+    mesh resolution: ``with_inference_settings(p, p, {"mesh_resolution": 32})``.
+
+    Raises:
+        ValueError: a field that is not an inference field (weights depend on it: train instead) or a value
+            :class:`ModelConfig` refuses (the message names it).
+        CheckpointError: as :func:`load_checkpoint`.
+    """
+    fixed = sorted(set(settings) - set(INFERENCE_FIELDS))
+    if fixed:
+        raise ValueError(f"{fixed} are fixed by training, not inference settings; inference fields: "
+                         f"{list(INFERENCE_FIELDS)}")
+    load_checkpoint(path)  # every field checked
+    ckpt = read_checkpoint(path)
+    config = ModelConfig.from_dict({**ckpt["config"], **settings})  # validates the values
+    ckpt["config"] = {**ckpt["config"], **{name: getattr(config, name) for name in settings}}
+    return _write(out, ckpt)
+
+
+def _write(path: str | os.PathLike[str], ckpt: dict[str, Any]) -> Path:
+    """``torch.save`` atomically (temp file + rename)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
     os.close(fd)
     try:
-        torch.save(checkpoint_dict(model, **kwargs), tmp)
+        torch.save(ckpt, tmp)
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

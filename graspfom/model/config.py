@@ -87,7 +87,13 @@ class ModelConfig:
         collision_filter: drop grasps whose fingers or palm contain observed points.
         collision_points: fewest observed points inside the hand that count as a collision.
         nms_translation, nms_rotation: pose NMS thresholds [m], [rad].
-        mesh_resolution: marching-cubes grid per axis over the latent cube.
+        mesh_resolution: marching-cubes grid per axis over the latent cube. 40 (48 before this release): with the
+            Taubin smoothing the coarser grid loses nothing measurable — 200 paired Clutter-v0 episodes (seed 0)
+            against 48: cleared +0.6 points [−1.0, +2.3], in-loop CD 3.30 / 3.30 mm, F1 94.3 / 94.4, NC 86.9 / 86.7
+            (intervals overlapping; the bowl's and the scissors' thin walls lose ~1 point, the compact objects gain a
+            little); held-out offline AP 61.3 → 60.1, NC 87.7 / 87.7 (8 views, seed 1000) — and the mesh stage
+            costs 0.65 of 48's (0.234 → 0.153 s; policy 0.586 → 0.481 s per 5-object first view, one thread). 32
+            lost 1.1 points of in-loop NC (86.9 → 85.8, the bowl −4), 36 0.3 (16 first views).
         mesh_coarse: coarse-to-fine extraction: the surface is evaluated every ``mesh_coarse`` grid points first,
             then densely only in the coarse cells near the level set (1: every grid point).
         mesh_refine_margin: a coarse cell is refined unless all its corner logits lie farther than this from the
@@ -187,7 +193,7 @@ class ModelConfig:
     collision_points: int = 3
     nms_translation: float = 0.03
     nms_rotation: float = 0.5235987755982988
-    mesh_resolution: int = 48
+    mesh_resolution: int = 40
     mesh_coarse: int = 3
     mesh_refine_margin: float = 2.0
     mesh_smooth: int = 5
@@ -288,6 +294,17 @@ MODEL_PRESETS: dict[str, ModelConfig] = {
     "gfom-tiny": ModelConfig(prior_hidden=16, decoder_hidden=16, shape_channels=16, d_model=32, num_heads=2,
                              num_points=256, num_seeds=16, seed_budget=80, diffuser_layers=1),
 }
+
+
+#: ModelConfig fields that may differ from training at inference time (everything else is baked into the
+#: weights or the anchor bank); a checkpoint's stored values are its defaults, ``GraspFoMPredictor(overrides=...)``
+#: changes them for one run, :func:`graspfom.model.checkpoint.with_inference_settings` for good.
+INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "seed_budget", "updater", "lambda_aff_rank", "lambda_view",
+                    "width_margin", "fit_margin",
+                    "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution",
+                    "mesh_coarse", "mesh_refine_margin", "mesh_smooth", "mesh_table_cut", "mesh_free_space",
+                    "mesh_free_margin", "width_mode", "view_term", "collision_hand", "hand_open_margin", "hand_pregrasp",
+                    "hand_clearance", "mesh_collision", "mesh_collision_tolerance", "mesh_collision_points")
 
 
 #: ModelConfig fields that the training data decide, not a preset (the trainer takes them from the data set): a

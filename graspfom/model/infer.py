@@ -38,7 +38,7 @@ from graspfom.grasp.gripper import DEFAULT_GRIPPER, GripperGeometry
 from graspfom.model.anchors import decode_pose_targets
 from graspfom.model.batching import PreparedObject, collate_objects, prepare_object
 from graspfom.model.checkpoint import load_checkpoint
-from graspfom.model.config import ModelConfig
+from graspfom.model.config import INFERENCE_FIELDS, ModelConfig
 from graspfom.model.diffusion import AnchoredDiffusion
 from graspfom.meshes import surface_points
 from graspfom.model.mesh import AllowedSpace, PredictedMesh, above_plane, behind_depth, extract_meshes
@@ -188,16 +188,6 @@ def _check_observation(obs: ObjectObservation) -> str:
 #: Voxel [m] of the observed cloud the physical hand is tested against inside the model (a coarse pre-test for
 #: pose NMS; the approach filter of ``benchmarks.policies`` tests the kept grasps again on a finer cloud).
 PHYSICAL_TEST_VOXEL = 0.008
-
-#: ModelConfig fields that may differ from training at inference time (everything else is baked into the
-#: weights or the anchor bank).
-INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "seed_budget", "updater", "lambda_aff_rank", "lambda_view",
-                    "width_margin", "fit_margin",
-                    "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution",
-                    "mesh_coarse", "mesh_refine_margin", "mesh_smooth", "mesh_table_cut", "mesh_free_space",
-                    "mesh_free_margin", "width_mode", "view_term", "collision_hand", "hand_open_margin", "hand_pregrasp",
-                    "hand_clearance", "mesh_collision", "mesh_collision_tolerance", "mesh_collision_points")
-
 
 def decoded_surface(mesh: PredictedMesh, voxel: float) -> np.ndarray:
     """(M, 3) surface points of a decoded mesh (camera frame [m]), the first of each ``voxel`` [m] cell."""

@@ -1,0 +1,45 @@
+"""The compiled point-in-hand loops against the definitions they implement."""
+
+import numpy as np
+
+from graspfom.grasp.kernels import box_counts, closing_extents
+from graspfom.grasp import look_rotation
+
+
+def test_box_counts_are_strict_and_count_a_point_in_two_boxes_once():
+    R, t = np.eye(3)[None], np.zeros((1, 3))
+    lo = np.array([[[0.0, 0.0, 0.0], [0.5, 0.5, 0.5]]])  # two overlapping boxes
+    hi = np.array([[[1.0, 1.0, 1.0], [2.0, 2.0, 2.0]]])
+    points = np.array([[0.2, 0.2, 0.2],  # first box
+                       [0.7, 0.7, 0.7],  # both: counted once
+                       [1.5, 1.5, 1.5],  # second box
+                       [1.0, 0.2, 0.2],  # on the first box's face, outside the second: not inside
+                       [3.0, 0.0, 0.0]])
+    assert box_counts(points, R, t, lo, hi).tolist() == [3]
+    # a neighbour list restricts what a grasp looks at
+    index = np.array([0, 4, 1])
+    assert box_counts(points, np.repeat(R, 2, 0), np.zeros((2, 3)), np.repeat(lo, 2, 0), np.repeat(hi, 2, 0),
+                      index, np.array([0, 1]), np.array([1, 3])).tolist() == [1, 1]
+    assert box_counts(np.zeros((0, 3)), R, t, lo, hi).tolist() == [0]
+
+
+def test_box_counts_and_closing_extents_match_numpy_in_rotated_frames():
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-0.1, 0.1, (400, 3))
+    R = np.stack([look_rotation(rng.normal(size=3), rng.normal(size=3)) for _ in range(24)])
+    t = np.repeat(rng.uniform(-0.03, 0.03, (3, 3)), 8, axis=0)  # 3 origins, 8 frames each
+    local = np.einsum("pi,gij->gpj", points, R) - np.einsum("gi,gij->gj", t, R)[:, None]  # (G, P, 3)
+    lo, hi = np.array([-0.02, -0.05, -0.01]), np.array([0.04, 0.05, 0.01])
+    expected = np.all((local > lo) & (local < hi), axis=-1).sum(axis=1)
+    got = box_counts(points, R, t, np.broadcast_to(lo, (24, 1, 3)), np.broadcast_to(hi, (24, 1, 3)))
+    np.testing.assert_array_equal(got, expected)
+    assert (expected > 0).mean() > 0.9 and expected.max() < len(points)  # a test that can tell counts apart
+
+    depth = rng.uniform(0.01, 0.04, 24)
+    x, y, z = local[..., 0], local[..., 1], local[..., 2]
+    region = (x >= -0.02) & (x <= depth[:, None]) & (np.abs(z) <= 0.01) & (np.abs(y) <= 0.1)
+    y_lo, y_hi = closing_extents(points, R, t, depth, 8, 0.02, 0.01, 0.1, radius=1.0)
+    np.testing.assert_allclose(y_lo, np.where(region, y, np.inf).min(axis=1), atol=1e-15)
+    np.testing.assert_allclose(y_hi, np.where(region, y, -np.inf).max(axis=1), atol=1e-15)
+    far_lo, _ = closing_extents(points + 5.0, R, t, depth, 8, 0.02, 0.01, 0.1, radius=1.0)
+    assert np.isinf(far_lo).all()  # nothing within the ball: no extent
