@@ -31,27 +31,35 @@ if TYPE_CHECKING:
     from scipy.spatial import cKDTree
 
 
+def swept_box_corners(grasps: GraspGroup, open_margin: float, pregrasp: float,
+                      gripper: GripperGeometry = DEFAULT_GRIPPER, clearance: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)`` (N, 4, 3): the corners of the swept hand's boxes in each grasp's frame (left finger, right
+    finger, palm, wrist), each grown by ``clearance``."""
+    L, f, h = gripper.finger_length, gripper.finger_thickness, gripper.finger_height
+    d = grasps.depths
+    half = np.minimum(grasps.widths + open_margin, gripper.max_opening) / 2  # as the attempt opens
+    palm_half, r = gripper.outer_width / 2, WRIST_RADIUS
+    lo, hi = np.empty((len(d), 4, 3)), np.empty((len(d), 4, 3))
+    lo[:, 0, 0] = lo[:, 1, 0] = d - L - pregrasp  # the fingers
+    hi[:, 0, 0] = hi[:, 1, 0] = d
+    lo[:, 0, 1], hi[:, 0, 1] = half, half + f
+    lo[:, 1, 1], hi[:, 1, 1] = -half - f, -half
+    lo[:, 2, 0], hi[:, 2, 0] = d - L - f - pregrasp, d - L  # the palm
+    lo[:, 2, 1], hi[:, 2, 1] = -palm_half, palm_half
+    lo[:, 3, 0], hi[:, 3, 0] = d - L - f - WRIST_LENGTH - pregrasp, d - L - f  # the wrist
+    lo[:, 3, 1:], hi[:, 3, 1:] = -r, r
+    lo[:, :3, 2], hi[:, :3, 2] = -h / 2, h / 2
+    c = float(clearance)
+    return lo - c, hi + c
+
+
 def swept_boxes(grasps: GraspGroup, open_margin: float, pregrasp: float, gripper: GripperGeometry = DEFAULT_GRIPPER,
                 clearance: float = 0.0) -> Iterator[tuple[np.ndarray, np.ndarray]]:
     """The swept hand's boxes in each grasp's frame: ``(lo, hi)`` pairs of (N, 3) corners, one pair per box
-    (left finger, right finger, palm, wrist), each grown by ``clearance``."""
-    L, f, h = gripper.finger_length, gripper.finger_thickness, gripper.finger_height
-    d = grasps.depths
-    n = len(d)
-    half = np.minimum(grasps.widths + open_margin, gripper.max_opening) / 2  # as the attempt opens
-    c = float(clearance)
-    ones = np.ones(n)
-
-    def box(x0, x1, y0, y1, z0, z1):
-        lo = np.stack([x0 - c, y0 - c, z0 * ones - c], axis=1)
-        hi = np.stack([x1 + c, y1 + c, z1 * ones + c], axis=1)
-        return lo, hi
-
-    palm_half, r = gripper.outer_width / 2, WRIST_RADIUS
-    yield box(d - L - pregrasp, d, half, half + f, -h / 2, h / 2)
-    yield box(d - L - pregrasp, d, -half - f, -half, -h / 2, h / 2)
-    yield box(d - L - f - pregrasp, d - L, -palm_half * ones, palm_half * ones, -h / 2, h / 2)
-    yield box(d - L - f - WRIST_LENGTH - pregrasp, d - L - f, -r * ones, r * ones, -r, r)
+    (left finger, right finger, palm, wrist), each grown by ``clearance`` (:func:`swept_box_corners`)."""
+    lo, hi = swept_box_corners(grasps, open_margin, pregrasp, gripper, clearance)
+    for b in range(lo.shape[1]):
+        yield lo[:, b], hi[:, b]
 
 
 def closing_box(grasps: GraspGroup, open_margin: float, gripper: GripperGeometry = DEFAULT_GRIPPER
@@ -95,17 +103,19 @@ class Obstacles:
         costs more than it saves). Each point is tested against the boxes' bounding box first
         (:func:`graspfom.grasp.kernels.box_counts`).
         """
-        return self.counts_in(grasps, list(swept_boxes(grasps, open_margin, pregrasp, gripper, clearance)))
+        return self._counts(grasps, *swept_box_corners(grasps, open_margin, pregrasp, gripper, clearance))
 
     def counts_in(self, grasps: GraspGroup, boxes: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
         """(N,) number of points strictly inside any of ``boxes`` (``(lo, hi)`` (N, 3) corners in each grasp's
         frame, as :func:`swept_boxes` and :func:`closing_box` give them)."""
+        return self._counts(grasps, np.stack([b[0] for b in boxes], axis=1), np.stack([b[1] for b in boxes], axis=1))
+
+    def _counts(self, grasps: GraspGroup, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """:meth:`counts_in` of the boxes ``lo``..``hi`` (N, boxes, 3)."""
         n = len(grasps)
         if n == 0 or len(self.points) == 0:
             return np.zeros(n, dtype=np.int64)
         t, R = grasps.translations, grasps.rotations
-        lo = np.stack([b[0] for b in boxes], axis=1)  # (N, boxes, 3)
-        hi = np.stack([b[1] for b in boxes], axis=1)
         order = np.lexsort(t.T[::-1])  # equal origins side by side
         starts = np.r_[True, np.any(np.diff(t[order], axis=0) != 0, axis=1)]
         if np.count_nonzero(starts) * 2 > n:  # mostly distinct origins: every grasp looks at every point
@@ -113,7 +123,7 @@ class Obstacles:
         inverse = np.empty(n, dtype=np.int64)
         inverse[order] = np.cumsum(starts) - 1  # each grasp's origin, numbered in sorted order
         first = order[starts]
-        centres, radii = _bounds(grasps, boxes)
+        centres, radii = _bounds(grasps, lo, hi)
         reach = np.zeros(len(first))
         np.maximum.at(reach, inverse, np.linalg.norm(centres - t, axis=1) + radii)
         near = self.tree.query_ball_point(t[first], reach, return_sorted=False)  # one query per origin
@@ -123,10 +133,9 @@ class Obstacles:
         return kernels.box_counts(self.points, R, t, lo, hi, index, (end - sizes)[inverse], end[inverse])
 
 
-def _bounds(grasps: GraspGroup, boxes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
-    """The centre (camera frame) and radius of a sphere around each grasp's ``boxes`` (given in its frame)."""
-    lo = np.min([b[0] for b in boxes], axis=0)  # (N, 3) the boxes' bounding box, grasp frame
-    hi = np.max([b[1] for b in boxes], axis=0)
+def _bounds(grasps: GraspGroup, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The centre (camera frame) and radius of a sphere around each grasp's boxes ``lo``..``hi`` (N, boxes, 3; its frame)."""
+    lo, hi = lo.min(axis=1), hi.max(axis=1)  # (N, 3) the boxes' bounding box, grasp frame
     centres = grasps.translations + np.einsum("nij,nj->ni", grasps.rotations, (lo + hi) / 2)
     return centres, np.linalg.norm(hi - lo, axis=1) / 2
 
@@ -154,11 +163,9 @@ def swept_lowest_point(grasps: GraspGroup, open_margin: float, pregrasp: float,
     n = len(grasps)
     if n == 0:
         return np.zeros(0)
-    row = grasps.rotations[:, 2, :]  # z of the frame per unit of each grasp axis
-    lowest = np.full(n, np.inf)
-    for lo, hi in swept_boxes(grasps, open_margin, pregrasp, gripper, clearance):
-        lowest = np.minimum(lowest, np.minimum(row * lo, row * hi).sum(axis=1))
-    return grasps.translations[:, 2] + lowest
+    row = grasps.rotations[:, None, 2, :]  # z of the frame per unit of each grasp axis
+    lo, hi = swept_box_corners(grasps, open_margin, pregrasp, gripper, clearance)
+    return grasps.translations[:, 2] + np.minimum(row * lo, row * hi).sum(axis=2).min(axis=1)
 
 
 def approach_below_plane(grasps: GraspGroup, open_margin: float, pregrasp: float, height: float = 0.0,
