@@ -15,6 +15,12 @@ from benchmarks.policies import make_policy
 from graspfom.grasp import orthonormality_error
 
 
+#: The untrained tiny model's field is inside in ~0.05 % of its cube: on these views a 48³ grid keeps a piece of its
+#: surface above the table and behind what the camera sees, the default 40³ none (what it finds lies in the cut space).
+#: The mesh tests below are about the wrapper's cuts and outputs, so they read it on 48³.
+TINY_MESHES = {"mesh_resolution": "48"}
+
+
 @pytest.fixture(scope="module")
 def env():
     e = gymnasium.make("GraspFoM-Clutter-v0", num_objects=3, width=320, height=180, render_width=160,
@@ -26,7 +32,7 @@ def env():
 def test_predicts_ranked_camera_frame_grasps_and_meshes(tiny_checkpoint, env):
     obs, info = env.reset(seed=2)
     policy = make_policy("graspfom", {"checkpoint": tiny_checkpoint, "N_ref": "2", "updater": "off",
-                                      "sweep_filter": "off"})
+                                      "sweep_filter": "off", **TINY_MESHES})
     assert policy.predictor.config.num_refine == 2 and policy.predictor.model.updater is None
     policy.reset(np.random.default_rng(0))
     out = policy(obs)
@@ -54,7 +60,7 @@ def test_meshes_stand_on_the_table_and_stay_behind_what_the_camera_sees(tiny_che
     reach = {}
     for cut in ("on", "off"):
         policy = make_policy("graspfom", {"checkpoint": tiny_checkpoint, "mesh_table_cut": cut,
-                                          "mesh_free_space": cut, "sweep_filter": "off"})
+                                          "mesh_free_space": cut, "sweep_filter": "off", **TINY_MESHES})
         policy.reset(np.random.default_rng(0))
         meshes = policy(obs).meshes
         assert meshes
