@@ -51,7 +51,7 @@ def with_inference_settings(path: str | os.PathLike[str], out: str | os.PathLike
     """Writes the checkpoint at ``path`` to ``out`` with new stored values of :data:`INFERENCE_FIELDS` (the
     defaults it is read with); weights, anchors and every other field unchanged (a field it does not store keeps
     taking :class:`ModelConfig`'s default). E.g. the shipped checkpoint's
-    mesh resolution: ``with_inference_settings(p, p, {"mesh_resolution": 32})``.
+    mesh resolution: ``with_inference_settings(p, p, {"mesh_resolution": 40})``.
 
     Raises:
         ValueError: a field that is not an inference field (weights depend on it: train instead) or a value
@@ -62,8 +62,7 @@ def with_inference_settings(path: str | os.PathLike[str], out: str | os.PathLike
     if fixed:
         raise ValueError(f"{fixed} are fixed by training, not inference settings; inference fields: "
                          f"{list(INFERENCE_FIELDS)}")
-    load_checkpoint(path)  # every field checked
-    ckpt = read_checkpoint(path)
+    _, ckpt = load_checkpoint(path)  # every field checked; the raw dict it read
     config = ModelConfig.from_dict({**ckpt["config"], **settings})  # validates the values
     ckpt["config"] = {**ckpt["config"], **{name: getattr(config, name) for name in settings}}
     return _write(out, ckpt)
