@@ -13,7 +13,8 @@ spacing) with the sign of the face normal; farther out the magnitude is the samp
 comes from a flood fill of the outside from the grid border. Watertight meshes (as ``assets.mesh``
 produces) give correct signs; open meshes may read as outside where the fill leaks in.
 
-Both results are cached under ``$GRASPFOM_CACHE`` (``sdf/`` and ``grasp_labels/``), keyed by the sha256
+Both results, and the surface samples behind them, are cached under ``$GRASPFOM_CACHE`` (``sdf/``,
+``grasp_labels/`` and ``surface_samples/``), keyed by the sha256
 of the mesh arrays and every parameter.
 """
 
@@ -38,6 +39,7 @@ if TYPE_CHECKING:  # trimesh and scipy are imported where a field is built: load
 
 SDF_VERSION = "sdf-v1"
 LABEL_VERSION = "labels-v1"
+SAMPLES_VERSION = "surface-samples-v1"
 DEFAULT_RESOLUTION = 0.002  # [m]
 DEFAULT_PADDING = 0.02  # [m]
 SAMPLE_SEED = 0
@@ -259,10 +261,18 @@ def object_sdf(obj: ObjectAsset | MeshData | trimesh.Trimesh, resolution: float 
 
 
 def surface_samples(obj: ObjectAsset | MeshData | trimesh.Trimesh, count: int = LABEL_SURFACE_SAMPLES) -> np.ndarray:
-    """(count, 3) area-uniform surface samples [m] with a fixed seed."""
-    import trimesh
+    """(count, 3) area-uniform surface samples [m] with a fixed seed, cached (``surface_samples/``, keyed by the
+    mesh arrays, the count and the seed): a process that reads them from the cache never imports trimesh."""
+    vertices, faces = _arrays_of(obj)
+    key = cache_key(SAMPLES_VERSION, vertices, faces, {"count": int(count), "seed": SAMPLE_SEED})
 
-    return trimesh.sample.sample_surface(_mesh_of(obj), int(count), seed=SAMPLE_SEED)[0]
+    def build() -> dict[str, np.ndarray]:
+        import trimesh
+
+        return {"points": trimesh.sample.sample_surface(_mesh_of(obj), int(count), seed=SAMPLE_SEED)[0]}
+
+    data, _ = cached_npz("surface_samples", key, build)
+    return data["points"]
 
 
 def object_grasp_labels(obj: ObjectAsset | MeshData | trimesh.Trimesh, config: AnnotatorConfig | None = None,
@@ -272,12 +282,13 @@ def object_grasp_labels(obj: ObjectAsset | MeshData | trimesh.Trimesh, config: A
     See :func:`graspfom.grasp.annotate.annotate_object`; the SDF is :func:`object_sdf` at ``resolution``.
     """
     cfg = config or AnnotatorConfig()
-    mesh = _mesh_of(obj)
-    key = cache_key(LABEL_VERSION, np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64),
+    vertices, faces = _arrays_of(obj)
+    key = cache_key(LABEL_VERSION, vertices, faces,
                     {"config": asdict(cfg), "resolution": float(resolution), "samples": LABEL_SURFACE_SAMPLES})
     name = obj.name if isinstance(obj, ObjectAsset) else "object"
 
     def build() -> dict[str, np.ndarray]:
+        mesh = _mesh_of(obj)
         sdf = object_sdf(mesh, resolution)
         return annotate_object(surface_samples(mesh), sdf, cfg, progress=progress, desc=f"labels {name}")
 

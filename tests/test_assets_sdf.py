@@ -1,10 +1,14 @@
 """Object SDFs from meshes (GraspNet conventions) and cached grasp labels."""
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 import trimesh
 
-from assets.sdf import compute_sdf, inside_mesh, object_grasp_labels, object_sdf
+from assets.sdf import SAMPLE_SEED, compute_sdf, inside_mesh, object_grasp_labels, object_sdf, surface_samples
 from assets.types import MeshData
 from graspfom.grasp.annotate import AnnotatorConfig
 
@@ -62,6 +66,24 @@ def test_object_grasp_labels_cached(cache):
     assert len(list((cache / "grasp_labels").glob("*.npz"))) == 1
     b = object_grasp_labels(mesh, cfg, resolution=0.003, progress=False)
     np.testing.assert_array_equal(a["scores"], b["scores"])
+
+
+def test_surface_samples_cached_equal_to_the_seeded_draw_and_read_without_trimesh(cache, tmp_path):
+    box = trimesh.creation.box((0.05, 0.08, 0.12))
+    mesh = MeshData(np.asarray(box.vertices), np.asarray(box.faces))
+    a = surface_samples(mesh, 700)
+    np.testing.assert_array_equal(a, trimesh.sample.sample_surface(box, 700, seed=SAMPLE_SEED)[0])
+    assert len(list((cache / "surface_samples").glob("*.npz"))) == 1
+    np.testing.assert_array_equal(surface_samples(mesh, 700), a)
+    assert surface_samples(mesh, 300).shape == (300, 3) and len(list((cache / "surface_samples").glob("*.npz"))) == 2
+    # a process that finds them cached reads them without importing trimesh (0.45 s of an oracle worker's start)
+    np.save(tmp_path / "v.npy", mesh.vertices), np.save(tmp_path / "f.npy", mesh.faces)
+    code = (f"import sys, numpy as np; from assets.sdf import surface_samples; from assets.types import MeshData; "
+            f"m = MeshData(np.load(r'{tmp_path / 'v.npy'}'), np.load(r'{tmp_path / 'f.npy'}')); "
+            f"p = surface_samples(m, 700); np.save(r'{tmp_path / 'p.npy'}', p); print('trimesh' in sys.modules)")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ), check=True)
+    assert run.stdout.strip() == "False", run.stderr
+    np.testing.assert_array_equal(np.load(tmp_path / "p.npy"), a)
 
 
 def test_inside_mesh_sees_walls_thinner_than_the_sdf_grid():

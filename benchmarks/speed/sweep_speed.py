@@ -10,6 +10,10 @@ rendering (``t_step``) over the workers' wall time (1.0 would mean resets, polic
 cost nothing). Warm caches first (SDFs, labels) so the first policy does not pay for them: ``--warmup``
 runs one episode of each policy beforehand.
 
+``--repeats N`` measures each pair N times, one worker and two alternated (so a drift of the machine falls on
+both), and prints the median of each and the median ratio of the N pairs with its range: on this 2-core machine
+one 20-episode pair reads between 1.68× and 2.02× for the same code, so a single pair cannot show a 5 % change.
+
 ``--before-after`` measures every policy twice in the same run: *before* with this wave's throughput
 switches off — every scene dropped and settled again (``scene_cache=False``), the numeric and render
 thread pools left at one thread per core in each worker (``OMP/OPENBLAS/MKL/LP_NUM_THREADS`` = cores), and
@@ -21,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import tempfile
 import time
 from contextlib import contextmanager
@@ -91,8 +96,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=100)
     p.add_argument("--no-metrics", action="store_true")
     p.add_argument("--warmup", action="store_true")
+    p.add_argument("--repeats", type=int, default=1,
+                   help="measure each 1-worker / 2-worker pair this many times, alternated; medians are printed")
     p.add_argument("--before-after", action="store_true", help="measure with this wave's switches off and on")
     args = p.parse_args(argv)
+    if args.repeats < 1:
+        p.error(f"--repeats must be >= 1, got {args.repeats}")
     metrics = not args.no_metrics
     if args.warmup:
         for policy in args.policies:
@@ -104,12 +113,19 @@ def main(argv: list[str] | None = None) -> None:
         per_min = {}
         for name in settings:
             env_kwargs, overrides, threads = _settings(policy, name == "before")
-            one = measure(policy, args.episodes, 1, metrics, args.seed, env_kwargs, overrides, threads)
-            two = measure(policy, args.episodes, 2, metrics, args.seed, env_kwargs, overrides, threads)
-            per_min[name] = (one.per_min, two.per_min)
-            print(f"{policy:<10} {name:<7} {one.attempts:>8} {one.per_min:>14.1f} {two.per_min:>15.1f} "
-                  f"{two.per_min / one.per_min:>6.2f} {one.step_s / one.wall_s:>14.2f} "
-                  f"{two.step_s / (2 * two.wall_s):>5.2f} {one.policy_s:>16.3f}")
+            pairs = [(measure(policy, args.episodes, 1, metrics, args.seed, env_kwargs, overrides, threads),
+                      measure(policy, args.episodes, 2, metrics, args.seed, env_kwargs, overrides, threads))
+                     for _ in range(args.repeats)]
+            one = min((p[0] for p in pairs), key=lambda m: m.wall_s)
+            two = min((p[1] for p in pairs), key=lambda m: m.wall_s)
+            one_rate = statistics.median(p[0].per_min for p in pairs)
+            two_rate = statistics.median(p[1].per_min for p in pairs)
+            ratios = sorted(p[1].per_min / p[0].per_min for p in pairs)
+            per_min[name] = (one_rate, two_rate)
+            spread = f"  (pairs {ratios[0]:.2f}–{ratios[-1]:.2f}, median {statistics.median(ratios):.2f})" if len(pairs) > 1 else ""
+            print(f"{policy:<10} {name:<7} {one.attempts:>8} {one_rate:>14.1f} {two_rate:>15.1f} "
+                  f"{two_rate / one_rate:>6.2f} {one.step_s / one.wall_s:>14.2f} "
+                  f"{two.step_s / (2 * two.wall_s):>5.2f} {one.policy_s:>16.3f}{spread}")
         if len(per_min) == 2:
             (b1, b2), (a1, a2) = per_min["before"], per_min["after"]
             print(f"{policy:<10} {'after/before':<7} {'':>8} {a1 / b1:>14.2f} {a2 / b2:>15.2f}")
