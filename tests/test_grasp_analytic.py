@@ -38,7 +38,7 @@ def test_gripper_boxes_use_the_default_geometry():
     assert _masks(inner[:9])[1][0] == 9
 
 
-def test_gripper_masks_rotated_and_chunked():
+def test_gripper_masks_rotated_and_batched():
     rng = np.random.default_rng(0)
     pts = rng.uniform(-0.06, 0.06, (3000, 3))
     Rz = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])  # gripper y along world -x
@@ -47,8 +47,7 @@ def test_gripper_masks_rotated_and_chunked():
     local = (pts - t) @ Rz
     b = gripper_point_masks(local, I3, np.zeros((1, 3)), [0.05], [0.03])
     assert a[0][0] == b[0][0] and a[1][0] == b[1][0]
-    many = gripper_point_masks(pts, np.repeat(Rz[None], 7, 0), np.repeat(t, 7, 0), [0.05] * 7, [0.03] * 7,
-                               chunk_elems=5000)
+    many = gripper_point_masks(pts, np.repeat(Rz[None], 7, 0), np.repeat(t, 7, 0), [0.05] * 7, [0.03] * 7)
     assert many[1].tolist() == [a[1][0]] * 7
 
 

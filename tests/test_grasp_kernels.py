@@ -43,3 +43,37 @@ def test_box_counts_and_closing_extents_match_numpy_in_rotated_frames():
     np.testing.assert_allclose(y_hi, np.where(region, y, -np.inf).max(axis=1), atol=1e-15)
     far_lo, _ = closing_extents(points + 5.0, R, t, depth, 8, 0.02, 0.01, 0.1, radius=1.0)
     assert np.isinf(far_lo).all()  # nothing within the ball: no extent
+
+
+def _graspnet_masks_numpy(points, R, t, w, d, h=0.02, f=0.01, b=0.02):
+    """graspnetAPI's box test written out with (N, P, 3) arrays: the definition the compiled loop implements."""
+    local = np.matmul(points[None] - t[:, None], R)
+    x, z, ay = local[..., 0], local[..., 2], np.abs(local[..., 1])
+    half = w[:, None] / 2.0
+    in_h, in_x = (z > -h / 2) & (z < h / 2), (x > -b) & (x < d[:, None])
+    fingers, palm = in_x & (ay > half), (x > -(b + f)) & (x < -b)
+    return (np.any(in_h & (ay < half + f) & (fingers | palm), axis=1),
+            np.count_nonzero(in_h & in_x & (ay <= half), axis=1))
+
+
+def test_graspnet_hand_masks_match_the_numpy_box_test():
+    from graspfom.grasp.analytic import gripper_point_masks
+
+    rng = np.random.default_rng(11)
+    points = rng.normal(size=(400, 3))
+    points *= rng.uniform(0, 0.025, (400, 1)) / np.linalg.norm(points, axis=1, keepdims=True)  # a ball of 2.5 cm
+    R = np.stack([look_rotation(rng.normal(size=3), rng.normal(size=3)) for _ in range(300)])
+    t = rng.uniform(-0.01, 0.01, (300, 3))
+    w, d = rng.uniform(0.01, 0.1, 300), rng.uniform(0.005, 0.04, 300)
+    coll, inner = gripper_point_masks(points, R, t, w, d)
+    ref_coll, ref_inner = _graspnet_masks_numpy(points, R, t, w, d)
+    np.testing.assert_array_equal(coll, ref_coll)
+    np.testing.assert_array_equal(inner, ref_inner)
+    assert 0.2 < coll.mean() < 0.95 and len(np.unique(inner)) > 20  # both outcomes, counts that differ
+    # the boxes' faces: on the inner face is between the fingers, at x = -b neither palm nor finger
+    I, o = np.eye(3)[None], np.zeros((1, 3))
+    on_face = np.array([[0.0, 0.02, 0.0], [-0.02, 0.03, 0.0], [-0.02, 0.0, 0.0]])
+    c, n = gripper_point_masks(on_face, I, o, [0.04], [0.02])
+    assert not c[0] and n[0] == 1
+    c, n = gripper_point_masks(np.zeros((0, 3)), I, o, [0.04], [0.02])
+    assert not c[0] and n[0] == 0

@@ -17,7 +17,7 @@ from typing import Mapping
 
 import numpy as np
 
-from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup, rotation_about_axis
+from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup
 from graspfom.grasp.analytic import gripper_point_masks
 from graspfom.observation import camera_pose, object_clouds, scene_points
 from graspfom.policy import PolicyOutput
@@ -43,16 +43,24 @@ class AntipodalConfig:
 
 
 def _frames(approaches: np.ndarray, yaws: int) -> np.ndarray:
-    """(A, 3) approach axes → (A·yaws, 3, 3) rotations with columns x approach, y closing, z."""
-    out = []
-    for x in approaches:
-        helper = np.array([0.0, 0.0, 1.0]) if abs(x[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-        y0 = np.cross(x, helper)
-        y0 /= np.linalg.norm(y0)
-        for k in range(yaws):
-            y = rotation_about_axis(x, np.pi * k / yaws) @ y0  # the hand is symmetric: [0, π) suffices
-            out.append(np.stack([x, y, np.cross(x, y)], axis=-1))
-    return np.asarray(out)
+    """(A, 3) approach axes → (A·yaws, 3, 3) rotations with columns x approach, y closing, z: the closing axis
+    y0 = x × helper (world-z-like helper, x-like when the approach is near it) turned by π k / yaws about x, k = 0 …
+    yaws − 1 (the hand is symmetric: [0, π) suffices). Batched; bit-identical to
+    ``rotation_about_axis(x, π k / yaws) @ y0`` one approach and angle at a time."""
+    x = np.asarray(approaches, dtype=np.float64).reshape(-1, 3)
+    helper = np.where((np.abs(x[:, 2]) < 0.9)[:, None], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+    y0 = np.cross(x, helper)
+    y0 /= np.linalg.norm(y0, axis=1)[:, None]
+    k = x / np.linalg.norm(x, axis=1)[:, None]
+    K = np.zeros((len(x), 3, 3))  # the cross-product matrix of each unit axis
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
+    angle = np.pi * np.arange(yaws) / yaws
+    M = (np.eye(3) + np.sin(angle)[None, :, None, None] * K[:, None]
+         + (1.0 - np.cos(angle))[None, :, None, None] * (K @ K)[:, None])  # (A, yaws, 3, 3) Rodrigues
+    y = (M @ y0[:, None, :, None])[..., 0]
+    x = np.broadcast_to(x[:, None], y.shape)
+    return np.stack([x, y, np.cross(x, y)], axis=-1).reshape(-1, 3, 3)
 
 
 class AntipodalPolicy:
@@ -68,13 +76,9 @@ class AntipodalPolicy:
     def _object_candidates(self, cloud, down_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         cfg, g = self.config, DEFAULT_GRIPPER
         pick = self._rng.choice(len(cloud.points), min(cfg.samples_per_object, len(cloud.points)), replace=False)
-        R_list, t_list = [], []
-        for i in pick:
-            for approach in (-cloud.normals[i], down_cam):
-                R = _frames(approach[None], cfg.yaws)
-                R_list.append(R)
-                t_list.append(np.repeat(cloud.points[i][None], len(R), axis=0))
-        R, t = np.concatenate(R_list), np.concatenate(t_list)
+        approaches = np.stack([-cloud.normals[pick], np.broadcast_to(down_cam, (len(pick), 3))], axis=1)  # (n, 2, 3)
+        R = _frames(approaches.reshape(-1, 3), cfg.yaws)  # per point: its normal's frames, then world −z's
+        t = np.repeat(cloud.points[pick], 2 * cfg.yaws, axis=0)
         local = np.einsum("npk,nkj->npj", cloud.points[None] - t[:, None], R)  # (N, P, 3) in each hand frame
         slab = (np.abs(local[..., 2]) < g.finger_height / 2) & (local[..., 0] > -g.depth_base) & (
             local[..., 0] < cfg.depth)

@@ -1,11 +1,13 @@
-"""Compiled loops over points in grasp frames (numba): the swept-hand test's point counts and the model's widths.
+"""Compiled loops over points in grasp frames (numba): the swept-hand test's point counts, the model's widths and
+graspnetAPI's box test.
 
-Both move camera-frame points into grasp frames (columns of ``R``: approach x, closing y, z) one point at a
-time and never build the (grasps × points × 3) arrays numpy needs: a point is dropped at the first bound it
-fails. :func:`box_counts` counts the points strictly inside any of a grasp's boxes
+Each moves points into grasp frames (columns of ``R``: approach x, closing y, z) one point at a time and never
+builds the (grasps × points × 3) arrays numpy needs: a point is dropped at the first bound it fails.
+:func:`box_counts` counts the points strictly inside any of a grasp's boxes
 (:meth:`graspfom.grasp.approach_check.Obstacles.counts_in`); :func:`closing_extents` gives the extent along the
 closing axis of the points inside each hand's closing region (the model's widths,
-:func:`graspfom.model.infer.centred_widths_by_seed`). Compiled on first use and cached on disk (``cache=True``:
+:func:`graspfom.model.infer.centred_widths_by_seed`); :func:`graspnet_hand_masks` is the GraspNet box hand's
+collision and inner-point test (:func:`graspfom.grasp.analytic.gripper_point_masks`: AP, the antipodal baseline). Compiled on first use and cached on disk (``cache=True``:
 a later process loads the machine code instead of compiling it); numba is imported only then, ~0.7 s once per
 process with its own start-up, so a worker that never tests a hand never pays for it. Lengths in metres;
 float64 throughout. Counts equal numpy's on 8.5k GraspFoM, antipodal and oracle calls of Clutter-v0 (a point
@@ -23,9 +25,9 @@ import numpy as np
 
 
 @functools.cache
-def _loops() -> tuple[Callable[..., None], Callable[..., None]]:
-    """The compiled loops of :func:`closing_extents` and :func:`box_counts` (they write their outputs in place),
-    built on first use."""
+def _loops() -> tuple[Callable[..., None], Callable[..., None], Callable[..., None]]:
+    """The compiled loops of :func:`closing_extents`, :func:`box_counts` and :func:`graspnet_hand_masks` (they
+    write their outputs in place), built on first use."""
     import numba
 
     jit = numba.njit(cache=True, nogil=True)
@@ -74,7 +76,33 @@ def _loops() -> tuple[Callable[..., None], Callable[..., None]]:
                         break
             out[g] = count
 
-    return extents, counts
+    @jit
+    def hand_masks(points, R, t, half, depth, half_height, thickness, depth_base, collides, inner):
+        for g in range(t.shape[0]):
+            hit = False
+            count = 0
+            outer = half[g] + thickness
+            top = max(depth[g], -depth_base)
+            for p in range(points.shape[0]):
+                d0, d1, d2 = points[p, 0] - t[g, 0], points[p, 1] - t[g, 1], points[p, 2] - t[g, 2]
+                x = d0 * R[g, 0, 0] + d1 * R[g, 1, 0] + d2 * R[g, 2, 0]
+                if not (-(depth_base + thickness) < x < top):  # palm, fingers and the space between
+                    continue
+                z = d0 * R[g, 0, 2] + d1 * R[g, 1, 2] + d2 * R[g, 2, 2]
+                if not (-half_height < z < half_height):
+                    continue
+                ay = abs(d0 * R[g, 0, 1] + d1 * R[g, 1, 1] + d2 * R[g, 2, 1])
+                if x > -depth_base:
+                    if ay <= half[g]:
+                        count += 1
+                    elif ay < outer:
+                        hit = True
+                elif x < -depth_base and ay < outer:
+                    hit = True
+            collides[g] = hit
+            inner[g] = count
+
+    return extents, counts, hand_masks
 
 
 def closing_extents(points: np.ndarray, R: np.ndarray, t: np.ndarray, depth: np.ndarray, k: int, depth_base: float,
@@ -108,6 +136,21 @@ def box_counts(points: np.ndarray, R: np.ndarray, t: np.ndarray, lo: np.ndarray,
     _loops()[1](_f64(points), _i64(index), _i64(begin), _i64(end), _f64(R), _f64(t), lo, hi,
                 np.ascontiguousarray(lo.min(axis=1)), np.ascontiguousarray(hi.max(axis=1)), out)
     return out
+
+
+def graspnet_hand_masks(points: np.ndarray, R: np.ndarray, t: np.ndarray, widths: np.ndarray, depths: np.ndarray,
+                        half_height: float, thickness: float, depth_base: float) -> tuple[np.ndarray, np.ndarray]:
+    """graspnetAPI's box test of N hands against P points: ``(collides, inner)`` (N,) bool and int64 — a point
+    strictly inside a finger (−b < x < d, w/2 < |y| < w/2 + f) or the palm (−(b + f) < x < −b, |y| < w/2 + f), with
+    |z| < ``half_height``; and how many points lie between the fingers (−b < x < d, |y| ≤ w/2, |z| < ``half_height``).
+    Grasp frame ``R`` (N, 3, 3), origin ``t`` (N, 3), widths w and depths d (N,); the tests and bounds of
+    :func:`graspfom.grasp.analytic.gripper_point_masks`."""
+    n = len(t)
+    collides, inner = np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.int64)
+    if n and len(points):
+        _loops()[2](_f64(points), _f64(R), _f64(t), _f64(widths) / 2.0, _f64(depths), float(half_height),
+                    float(thickness), float(depth_base), collides, inner)
+    return collides, inner
 
 
 def _i64(a: np.ndarray) -> np.ndarray:
