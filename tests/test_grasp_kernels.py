@@ -1,5 +1,7 @@
 """The compiled point-in-hand loops against the definitions they implement."""
 
+import warnings
+
 import numpy as np
 
 from graspfom.grasp.kernels import box_counts, closing_extents
@@ -77,3 +79,33 @@ def test_graspnet_hand_masks_match_the_numpy_box_test():
     assert not c[0] and n[0] == 1
     c, n = gripper_point_masks(np.zeros((0, 3)), I, o, [0.04], [0.02])
     assert not c[0] and n[0] == 0
+
+
+def test_slab_sides_match_their_numpy_definition():
+    from graspfom.grasp.kernels import slab_sides
+
+    rng = np.random.default_rng(12)
+    points = rng.uniform(-0.04, 0.04, (300, 3))
+    normals = rng.normal(size=(300, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    R = np.stack([look_rotation(rng.normal(size=3), rng.normal(size=3)) for _ in range(60)])
+    t = rng.uniform(-0.03, 0.03, (60, 3))
+    t[::3] += 0.2  # a third of the hands far from the points
+    lo, hi, count, c_lo, c_hi = slab_sides(points, normals, R, t, 0.01, 0.02, 0.03, 0.005)
+    local = np.einsum("npk,nkj->npj", points[None] - t[:, None], R)
+    slab = (np.abs(local[..., 2]) < 0.01) & (local[..., 0] > -0.02) & (local[..., 0] < 0.03)
+    y = np.where(slab, local[..., 1], np.nan)
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN rows: the hands far from the points
+        ref_lo, ref_hi = np.nanmin(y, axis=1), np.nanmax(y, axis=1)
+        cos = np.abs(np.einsum("pk,nk->np", normals, R[:, :, 1]))
+        ref_c_lo = np.nanmedian(np.where(slab & (local[..., 1] < ref_lo[:, None] + 0.005), cos, np.nan), axis=1)
+        ref_c_hi = np.nanmedian(np.where(slab & (local[..., 1] > ref_hi[:, None] - 0.005), cos, np.nan), axis=1)
+    has = slab.any(axis=1)
+    assert 0.3 < has.mean() < 1.0  # hands that hold points and hands that hold none
+    np.testing.assert_array_equal(count, slab.sum(axis=1))
+    np.testing.assert_array_equal(lo[has], ref_lo[has])
+    np.testing.assert_array_equal(hi[has], ref_hi[has])
+    assert np.all(np.isposinf(lo[~has])) and np.all(np.isneginf(hi[~has]))
+    np.testing.assert_array_equal(c_lo, ref_c_lo)  # NaN where no point is near a side, as nanmedian
+    np.testing.assert_array_equal(c_hi, ref_c_hi)

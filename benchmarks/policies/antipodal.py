@@ -19,8 +19,13 @@ import numpy as np
 
 from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup
 from graspfom.grasp.analytic import gripper_point_masks
+from graspfom.grasp.kernels import slab_sides
 from graspfom.observation import camera_pose, object_clouds, scene_points
 from graspfom.policy import PolicyOutput
+
+
+#: The contact sides' width [m]: the slab points within this of the smallest and of the largest closing coordinate.
+CONTACT_SIDE = 0.005
 
 
 @dataclass(frozen=True)
@@ -79,24 +84,14 @@ class AntipodalPolicy:
         approaches = np.stack([-cloud.normals[pick], np.broadcast_to(down_cam, (len(pick), 3))], axis=1)  # (n, 2, 3)
         R = _frames(approaches.reshape(-1, 3), cfg.yaws)  # per point: its normal's frames, then world −z's
         t = np.repeat(cloud.points[pick], 2 * cfg.yaws, axis=0)
-        local = np.einsum("npk,nkj->npj", cloud.points[None] - t[:, None], R)  # (N, P, 3) in each hand frame
-        slab = (np.abs(local[..., 2]) < g.finger_height / 2) & (local[..., 0] > -g.depth_base) & (
-            local[..., 0] < cfg.depth)
-        y = np.where(slab, local[..., 1], np.nan)
-        with np.errstate(all="ignore"):
-            lo, hi = np.nanmin(y, axis=1), np.nanmax(y, axis=1)
-        ok = np.isfinite(lo) & (slab.sum(axis=1) >= cfg.min_inner)
+        lo, hi, count, c_lo, c_hi = slab_sides(cloud.points, cloud.normals, R, t, g.finger_height / 2, g.depth_base,
+                                               cfg.depth, CONTACT_SIDE)
+        ok = np.isfinite(lo) & (count >= cfg.min_inner)
         width = hi - lo + cfg.width_margin
         ok &= width <= g.max_opening
-        centre = np.where(ok, (lo + hi) / 2, 0.0)
+        with np.errstate(invalid="ignore"):  # inf + (−inf) where the slab holds no point (not ok)
+            centre = np.where(ok, (lo + hi) / 2, 0.0)
         t = t + centre[:, None] * R[:, :, 1]
-        # Antipodal score from the normals of the points within 5 mm of each side.
-        n_y = np.einsum("pk,nk->np", cloud.normals, R[:, :, 1])  # (N, P) cos to the closing axis
-        near_lo = slab & (local[..., 1] < lo[:, None] + 0.005)
-        near_hi = slab & (local[..., 1] > hi[:, None] - 0.005)
-        with np.errstate(all="ignore"):
-            c_lo = np.nanmedian(np.where(near_lo, np.abs(n_y), np.nan), axis=1)
-            c_hi = np.nanmedian(np.where(near_hi, np.abs(n_y), np.nan), axis=1)
         score = np.nan_to_num(np.minimum(c_lo, c_hi), nan=0.0)
         return R[ok], t[ok], np.clip(width[ok], 0.0, g.max_opening), score[ok]
 

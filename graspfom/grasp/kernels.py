@@ -25,9 +25,9 @@ import numpy as np
 
 
 @functools.cache
-def _loops() -> tuple[Callable[..., None], Callable[..., None], Callable[..., None]]:
-    """The compiled loops of :func:`closing_extents`, :func:`box_counts` and :func:`graspnet_hand_masks` (they
-    write their outputs in place), built on first use."""
+def _loops() -> tuple[Callable[..., None], ...]:
+    """The compiled loops of :func:`closing_extents`, :func:`box_counts`, :func:`graspnet_hand_masks` and
+    :func:`slab_sides` (they write their outputs in place), built on first use."""
     import numba
 
     jit = numba.njit(cache=True, nogil=True)
@@ -102,7 +102,37 @@ def _loops() -> tuple[Callable[..., None], Callable[..., None], Callable[..., No
             collides[g] = hit
             inner[g] = count
 
-    return extents, counts, hand_masks
+    @jit
+    def sides(points, normals, R, t, half_height, depth_base, depth, side, lo, hi, count, cos_lo, cos_hi):
+        n_points = points.shape[0]
+        y = np.empty(n_points)
+        inside = np.zeros(n_points, dtype=np.bool_)
+        values = np.empty(n_points)
+        for g in range(t.shape[0]):
+            low, high, m = np.inf, -np.inf, 0
+            for p in range(n_points):
+                d0, d1, d2 = points[p, 0] - t[g, 0], points[p, 1] - t[g, 1], points[p, 2] - t[g, 2]
+                x = d0 * R[g, 0, 0] + d1 * R[g, 1, 0] + d2 * R[g, 2, 0]
+                z = d0 * R[g, 0, 2] + d1 * R[g, 1, 2] + d2 * R[g, 2, 2]
+                inside[p] = abs(z) < half_height and x > -depth_base and x < depth
+                if inside[p]:
+                    y[p] = d0 * R[g, 0, 1] + d1 * R[g, 1, 1] + d2 * R[g, 2, 1]
+                    low, high, m = min(low, y[p]), max(high, y[p]), m + 1
+            lo[g], hi[g], count[g] = low, high, m
+            for which in range(2):
+                k = 0
+                for p in range(n_points):
+                    if inside[p] and ((which == 0 and y[p] < low + side) or (which == 1 and y[p] > high - side)):
+                        values[k] = abs(normals[p, 0] * R[g, 0, 1] + normals[p, 1] * R[g, 1, 1]
+                                        + normals[p, 2] * R[g, 2, 1])
+                        k += 1
+                median = np.median(values[:k]) if k else np.nan
+                if which == 0:
+                    cos_lo[g] = median
+                else:
+                    cos_hi[g] = median
+
+    return extents, counts, hand_masks, sides
 
 
 def closing_extents(points: np.ndarray, R: np.ndarray, t: np.ndarray, depth: np.ndarray, k: int, depth_base: float,
@@ -151,6 +181,23 @@ def graspnet_hand_masks(points: np.ndarray, R: np.ndarray, t: np.ndarray, widths
         _loops()[2](_f64(points), _f64(R), _f64(t), _f64(widths) / 2.0, _f64(depths), float(half_height),
                     float(thickness), float(depth_base), collides, inner)
     return collides, inner
+
+
+def slab_sides(points: np.ndarray, normals: np.ndarray, R: np.ndarray, t: np.ndarray, half_height: float,
+               depth_base: float, depth: float, side: float) -> tuple[np.ndarray, ...]:
+    """What N hands enclose of one object's (P, 3) ``points`` with unit ``normals``: ``(lo, hi, count, cos_lo,
+    cos_hi)`` (N,) — the smallest and largest closing coordinate y of the points in the finger slab (|z| <
+    ``half_height``, −``depth_base`` < x < ``depth``; +inf / −inf when none is), how many there are, and the median
+    |cos| between the closing axis and the normals of the slab points within ``side`` of each end (y < lo + side,
+    y > hi − side; NaN when none). Grasp frame ``R`` (N, 3, 3), origin ``t`` (N, 3); metres. The antipodal
+    baseline's candidate widths and scores (:mod:`benchmarks.policies.antipodal`)."""
+    n = len(t)
+    lo, hi = np.full(n, np.inf), np.full(n, -np.inf)
+    count, cos_lo, cos_hi = np.zeros(n, dtype=np.int64), np.full(n, np.nan), np.full(n, np.nan)
+    if n and len(points):
+        _loops()[3](_f64(points), _f64(normals), _f64(R), _f64(t), float(half_height), float(depth_base),
+                    float(depth), float(side), lo, hi, count, cos_lo, cos_hi)
+    return lo, hi, count, cos_lo, cos_hi
 
 
 def _i64(a: np.ndarray) -> np.ndarray:
