@@ -233,6 +233,10 @@ def test_simulated_scene_from_asset(tmp_path, monkeypatch):
     md = MeshData(m.vertices, m.faces)
     ball = ObjectAsset("ball", None, md, (md,), 0.1, np.zeros(3), np.eye(3) * 1e-5)
     obj = EvalObject.from_asset(ball)
+    # the downsampled model points are cached, and read back equal to graspnetAPI's downsampling of the vertices
+    assert len(list((tmp_path / "model_points").glob("*.npz"))) == 1
+    np.testing.assert_array_equal(obj.points, EvalObject.from_vertices(md.vertices, obj.sdf).points)
+    np.testing.assert_array_equal(EvalObject.from_asset(ball).points, obj.points)
     T_world_obj = np.eye(4)
     T_world_obj[:3, 3] = (0.2, -0.1, 0.03)  # resting on the table z = 0
     T_world_cam = np.array([[1.0, 0, 0, 0.2], [0, -1, 0, -0.1], [0, 0, -1, 0.53], [0, 0, 0, 1]])

@@ -33,6 +33,8 @@ if TYPE_CHECKING:
 
 #: Rotations closer than this to SO(3) are used as given (dex-net accepts axis norms within 1e-5).
 REPAIR_ABOVE = 1e-6
+#: Version of the cached downsampled model points of :meth:`EvalObject.from_asset`.
+MODEL_POINTS_VERSION = "model-points-v1"
 #: Index of μ = 0.8 and μ = 0.4 in :data:`FRICTION_COEFFICIENTS` (AP_0.8, AP_0.4).
 MU_08, MU_04 = FRICTION_COEFFICIENTS.index(0.8), FRICTION_COEFFICIENTS.index(0.4)
 
@@ -64,13 +66,19 @@ class EvalObject:
     def from_asset(cls, asset: "ObjectAsset", resolution: float | None = None) -> "EvalObject":
         """From a simulated object: its visual mesh vertices and its cached SDF (:func:`assets.sdf.object_sdf`).
 
-        Poses for this object are ``T_cam_obj = T_cam_world @ T_world_obj`` (the asset's file frame).
+        Poses for this object are ``T_cam_obj = T_cam_world @ T_world_obj`` (the asset's file frame). The
+        downsampled model points are cached too (``model_points/``, keyed by the vertices and the voxel): a worker
+        meets each object once and spent ~15 ms per object on the downsampling.
         """
+        from assets.cache import cache_key, cached_npz
         from assets.sdf import DEFAULT_RESOLUTION, object_sdf
 
         sdf = object_sdf(asset, resolution or DEFAULT_RESOLUTION)
         gid = -1 if asset.graspnet_id is None else int(asset.graspnet_id)
-        return cls.from_vertices(asset.visual.vertices, sdf, gid)
+        vertices = np.asarray(asset.visual.vertices, dtype=np.float64)
+        key = cache_key(MODEL_POINTS_VERSION, vertices, {"voxel": MODEL_VOXEL})
+        points, _ = cached_npz("model_points", key, lambda: {"points": voxel_downsample(vertices, MODEL_VOXEL)})
+        return cls(points["points"], sdf, gid)
 
 
 @dataclass(frozen=True)
