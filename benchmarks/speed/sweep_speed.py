@@ -11,7 +11,8 @@ cost nothing). Warm caches first (SDFs, labels) so the first policy does not pay
 runs one episode of each policy beforehand.
 
 ``--repeats N`` measures each pair N times, one worker and two alternated (so a drift of the machine falls on
-both), and prints the median of each and the median ratio of the N pairs with its range: on this 2-core machine
+both), and prints the median rate of each, the ratio of the medians and, in brackets, the median ratio of the N
+pairs with its range (the step shares and the policy time are the fastest run's): on this 2-core machine
 one 20-episode pair reads between 1.68× and 2.02× for the same code, so a single pair cannot show a 5 % change.
 
 ``--before-after`` measures every policy twice in the same run: *before* with this wave's throughput
@@ -122,7 +123,9 @@ def main(argv: list[str] | None = None) -> None:
             two_rate = statistics.median(p[1].per_min for p in pairs)
             ratios = sorted(p[1].per_min / p[0].per_min for p in pairs)
             per_min[name] = (one_rate, two_rate)
-            spread = f"  (pairs {ratios[0]:.2f}–{ratios[-1]:.2f}, median {statistics.median(ratios):.2f})" if len(pairs) > 1 else ""
+            spread = ""
+            if len(pairs) > 1:
+                spread = f"  (pairs {ratios[0]:.2f}–{ratios[-1]:.2f}, median {statistics.median(ratios):.2f})"
             print(f"{policy:<10} {name:<7} {one.attempts:>8} {one_rate:>14.1f} {two_rate:>15.1f} "
                   f"{two_rate / one_rate:>6.2f} {one.step_s / one.wall_s:>14.2f} "
                   f"{two.step_s / (2 * two.wall_s):>5.2f} {one.policy_s:>16.3f}{spread}")

@@ -1,5 +1,5 @@
-"""Compiled loops over points in grasp frames (numba): the swept-hand test's point counts, the model's widths and
-graspnetAPI's box test.
+"""Compiled loops over points in grasp frames (numba): the swept-hand test's point counts, the model's widths,
+graspnetAPI's box test and the antipodal baseline's enclosed points.
 
 Each moves points into grasp frames (columns of ``R``: approach x, closing y, z) one point at a time and never
 builds the (grasps × points × 3) arrays numpy needs: a point is dropped at the first bound it fails.
@@ -7,7 +7,8 @@ builds the (grasps × points × 3) arrays numpy needs: a point is dropped at the
 (:meth:`graspfom.grasp.approach_check.Obstacles.counts_in`); :func:`closing_extents` gives the extent along the
 closing axis of the points inside each hand's closing region (the model's widths,
 :func:`graspfom.model.infer.centred_widths_by_seed`); :func:`graspnet_hand_masks` is the GraspNet box hand's
-collision and inner-point test (:func:`graspfom.grasp.analytic.gripper_point_masks`: AP, the antipodal baseline). Compiled on first use and cached on disk (``cache=True``:
+collision and inner-point test (:func:`graspfom.grasp.analytic.gripper_point_masks`: AP, the antipodal baseline);
+:func:`slab_sides` what an antipodal candidate encloses. Compiled on first use and cached on disk (``cache=True``:
 a later process loads the machine code instead of compiling it); numba is imported only then, ~0.7 s once per
 process with its own start-up, so a worker that never tests a hand never pays for it. Lengths in metres;
 float64 throughout. Counts equal numpy's on 8.5k GraspFoM, antipodal and oracle calls of Clutter-v0 (a point
