@@ -346,7 +346,16 @@ def cmd_decline(args: argparse.Namespace) -> int:
     from benchmarks.analysis.report import load_runs
 
     floors = DEFAULT_FLOORS if args.min_score is None else args.min_score
-    tables = [decline_table(r.label, decline_curve(r.attempts, r.episodes, floors)) for r in load_runs(args.runs)]
+    runs = load_runs(args.runs)
+    tables = [decline_table(r.label, decline_curve(r.attempts, r.episodes, floors)) for r in runs]
+    if args.at_declutter_of is not None:
+        from benchmarks.analysis.decline import as_run, floor_at_declutter, matched_table
+
+        (ref,) = load_runs([args.at_declutter_of])
+        ref_row = as_run(ref.attempts, ref.episodes)
+        target = ref_row["declutter_rate"]["estimate"]
+        tables += [matched_table(r.label, floor_at_declutter(r.attempts, r.episodes, target), ref.label, ref_row)
+                   for r in runs]
     _print_and_keep(args, "\n\n".join(tables), "decline.md")
     return 0
 
@@ -393,6 +402,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("runs", nargs="+")
     p.add_argument("--min-score", type=float, nargs="+", default=None, metavar="TAU",
                    help="score floors (default: 0 0.002 0.005 0.01 0.02 0.05 0.1)")
+    p.add_argument("--at-declutter-of", default=None, metavar="REF",
+                   help="also each run at the declutter rate of run REF: the highest floor that clears as much, and "
+                        "the grasp success there")
     p.add_argument("--out", default=None, help="also write decline.md there (default with one run: the run folder)")
     p.set_defaults(func=cmd_decline)
     p = sub.add_parser("report", help="write report.md with tables and PNG plots")

@@ -9,7 +9,10 @@ after it. So the run with the floor is the run without it, each episode cut befo
 Grasp success rate (GSR) and the cleared fraction move in opposite directions along τ: attempts on leftovers the
 policy does not trust lift less often than its confident ones but still clear objects. Two policies compared by
 GSR alone are compared at whatever decline behaviour each has (the oracle declines objects its labels hold no
-grasp for); :func:`decline_curve` and ``graspfom-bench decline RUN`` tabulate both along τ.
+grasp for); :func:`decline_curve` and ``graspfom-bench decline RUN`` tabulate both along τ, and
+:func:`floor_at_declutter` (``graspfom-bench decline RUN --at-declutter-of REF``) reads the run at another run's
+declutter rate: the highest floor that still clears as large a share of the objects as REF does, and the grasp
+success there — two policies' GSR compared at the same declutter rate.
 """
 
 from __future__ import annotations
@@ -98,3 +101,49 @@ def decline_table(label: str, curve: Sequence[dict[str, Any]]) -> str:
         lines.append(f"| {row['min_score']:g} | {row['attempts']} | {format_interval(row['gsr'])} | "
                      f"{format_interval(row['declutter_rate'])} | {row['declined']} |")
     return "\n".join(lines)
+
+
+def _declutter(episodes: Sequence[EpisodeRow]) -> float:
+    """Cleared objects over objects of the episodes (0 when they hold none)."""
+    objects = sum(e.objects for e in episodes)
+    return sum(e.cleared for e in episodes) / objects if objects else 0.0
+
+
+def floor_at_declutter(attempts: AttemptRows, episodes: EpisodeRows, target: float) -> dict[str, Any]:
+    """The run at the declutter rate ``target`` (a share in [0, 1], e.g. another run's): the highest floor τ among
+    the run's own attempt scores (and 0) whose :func:`declined` run still clears at least ``target`` of the objects
+    (the declutter rate only falls as τ rises), as a :func:`decline_curve` row; a run that clears less than
+    ``target`` without declining gives the lowest of them (it cuts nothing).
+
+    Raises:
+        ValueError: ``target`` is not in [0, 1].
+    """
+    if not 0.0 <= target <= 1.0:
+        raise ValueError(f"`target` (a declutter rate) must be in [0, 1], got {target!r}")
+    attempts, episodes = attempt_rows(attempts), episode_rows(episodes)
+    candidates = np.unique(np.r_[[attempt_score(r) for r in attempts], 0.0])  # the lowest cuts nothing
+    lo, hi = 0, len(candidates) - 1  # candidates[lo] keeps the target (or cuts nothing); find the last that does
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if _declutter(declined(attempts, episodes, float(candidates[mid]))[1]) >= target:
+            lo = mid
+        else:
+            hi = mid - 1
+    return decline_curve(attempts, episodes, [float(candidates[lo])])[0]
+
+
+def matched_table(label: str, row: dict[str, Any], reference: str, reference_row: dict[str, Any]) -> str:
+    """Markdown: a run at a reference run's declutter rate (:func:`floor_at_declutter`) beside the reference."""
+    return "\n".join([
+        f"{label} at the declutter rate of {reference}", "",
+        "| run | min_score | attempts | GSR % [95 % CI] | DR % [95 % CI] | episodes cut |", "|---|---|---|---|---|---|",
+        f"| {reference} | – | {reference_row['attempts']} | {format_interval(reference_row['gsr'])} | "
+        f"{format_interval(reference_row['declutter_rate'])} | – |",
+        f"| {label} | {row['min_score']:.4g} | {row['attempts']} | {format_interval(row['gsr'])} | "
+        f"{format_interval(row['declutter_rate'])} | {row['declined']} |"])
+
+
+def as_run(attempts: AttemptRows, episodes: EpisodeRows) -> dict[str, Any]:
+    """The run as it is, as a :func:`decline_curve` row (its floor the lowest score it sent: nothing is cut)."""
+    scores = [attempt_score(r) for r in attempt_rows(attempts)]
+    return decline_curve(attempts, episodes, [min(scores, default=0.0)])[0]
