@@ -77,7 +77,7 @@ class EvalObject:
         gid = -1 if asset.graspnet_id is None else int(asset.graspnet_id)
         vertices = np.asarray(asset.visual.vertices, dtype=np.float64)
         key = cache_key(MODEL_POINTS_VERSION, vertices, {"voxel": MODEL_VOXEL})
-        points, _ = cached_npz("model_points", key, lambda: {"points": voxel_downsample(vertices, MODEL_VOXEL)})
+        points, _ = cached_npz("model_points", key, lambda: {"points": cls.from_vertices(vertices, sdf).points})
         return cls(points["points"], sdf, gid)
 
 

@@ -33,8 +33,8 @@ from graspfom.model.sam3d import LatentCache, PriorUnavailable, Sam3dPrior
 from graspfom.model.targets import PointTargets, TargetConfig, targets_from_candidates
 
 __all__ = [
-    "DATA_FIELDS", "FORMAT_VERSION", "INFERENCE_FIELDS", "LOSS_NAMES", "MODEL_ALIASES", "MODEL_PRESETS", "POSE_DIM", "AnchoredDiffusion",
-    "BuiltinPrior", "CheckpointError",
+    "DATA_FIELDS", "FORMAT_VERSION", "INFERENCE_FIELDS", "LOSS_NAMES", "MODEL_ALIASES", "MODEL_PRESETS", "POSE_DIM",
+    "AnchoredDiffusion", "BuiltinPrior", "CheckpointError",
     "CompletionPrior", "Encoded", "GraspFoM", "GraspFoMPredictor", "LatentCache", "LossTerms", "ModelConfig",
     "ObjectBatch", "ObjectObservation", "ObjectPrediction", "OccupancyDecoder", "PointTargets", "PredictedMesh",
     "PreparedObject", "Prior", "PriorOutput", "PriorUnavailable", "Sam3dPrior", "TargetBatch", "TargetConfig",
