@@ -43,4 +43,6 @@ def surface_points(mesh: PredictedMesh) -> np.ndarray:
     if mesh.is_empty:
         return np.zeros((0, 3))
     v = np.asarray(mesh.vertices, dtype=np.float64)
-    return np.concatenate([v, v[np.asarray(mesh.faces)].mean(axis=1)])
+    f = np.asarray(mesh.faces)
+    # (a + b + c) / 3 corner by corner: the sum and division mean(axis=1) does, without the (F, 3, 3) gather
+    return np.concatenate([v, (v[f[:, 0]] + v[f[:, 1]] + v[f[:, 2]]) / 3.0])

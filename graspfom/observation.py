@@ -26,17 +26,22 @@ def depth_to_points(depth: npt.ArrayLike, K: npt.ArrayLike) -> np.ndarray:
     if K.shape != (3, 3):
         raise ValueError(f"`intrinsics` must be (3, 3), got shape {K.shape}")
     h, w = depth.shape
-    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-    x = (u - K[0, 2]) * depth / K[0, 0]
-    y = (v - K[1, 2]) * depth / K[1, 1]
-    return np.stack([x, y, depth], axis=-1)
+    out = np.empty((h, w, 3))
+    # pixel column u along rows, row v down columns: broadcast, the same arithmetic per pixel as full grids
+    np.divide((np.arange(w, dtype=np.float64)[None, :] - K[0, 2]) * depth, K[0, 0], out=out[..., 0])
+    np.divide((np.arange(h, dtype=np.float64)[:, None] - K[1, 2]) * depth, K[1, 1], out=out[..., 1])
+    out[..., 2] = depth
+    return out
 
 
 def voxel_first(points: npt.ArrayLike, voxel: float) -> np.ndarray:
     """Sorted indices of the first point (in input order) in each occupied ``voxel``-sized cell [m]."""
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
     if len(p) == 0:
         return np.zeros(0, dtype=np.int64)
+    first = _first_in_voxels()(p, float(voxel), DENSE_VOXEL_CELLS)
+    if first is not None:
+        return first
     cells = np.floor(p / voxel).astype(np.int64)
     cells -= cells.min(axis=0)
     span = cells.max(axis=0) + 1
@@ -46,6 +51,89 @@ def voxel_first(points: npt.ArrayLike, voxel: float) -> np.ndarray:
     else:
         _, first = np.unique(cells, axis=0, return_index=True)
     return np.sort(first)
+
+
+#: Largest voxel box (cells) :func:`voxel_first` marks in a dense flag array (1 byte per cell, 64 MiB at most,
+#: touched only where points fall); larger boxes, and clouds with a non-finite coordinate, go through
+#: ``np.unique``. The same indices either way.
+DENSE_VOXEL_CELLS = 2**26
+
+
+@functools.cache
+def _first_in_voxels():
+    """Compiled (numba, cached on disk; imported on first use): ``first(points (N, 3), voxel, max_cells)`` → the
+    sorted indices of the first point in each occupied cell — the cells numpy's ``floor(p / voxel)`` gives, one
+    pass over the points and one over a flag per cell of their box — or None when the box has more than
+    ``max_cells`` cells or a coordinate is not finite. 2.4 → 0.3 ms for 20k points."""
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def first(points, voxel, max_cells):
+        n = points.shape[0]
+        cells = np.empty((n, 3), dtype=np.int64)
+        lo = np.empty(3, dtype=np.int64)
+        hi = np.empty(3, dtype=np.int64)
+        for i in range(n):
+            for a in range(3):
+                x = np.floor(points[i, a] / voxel)
+                if not np.isfinite(x) or abs(x) > 2.0**52:
+                    return None
+                c = np.int64(x)
+                cells[i, a] = c
+                if i == 0 or c < lo[a]:
+                    lo[a] = c
+                if i == 0 or c > hi[a]:
+                    hi[a] = c
+        s0, s1, s2 = hi[0] - lo[0] + 1, hi[1] - lo[1] + 1, hi[2] - lo[2] + 1
+        if float(s0) * float(s1) * float(s2) > max_cells:
+            return None
+        seen = np.zeros(s0 * s1 * s2, dtype=np.bool_)
+        out = np.empty(n, dtype=np.int64)
+        m = 0
+        for i in range(n):
+            key = ((cells[i, 0] - lo[0]) * s1 + (cells[i, 1] - lo[1])) * s2 + (cells[i, 2] - lo[2])
+            if not seen[key]:
+                seen[key] = True
+                out[m] = i
+                m += 1
+        return out[:m].copy()
+
+    return first
+
+
+@functools.cache
+def _neighbour_covariances():
+    """Compiled (numba, cached on disk; imported on first use): ``cov(points (N, 3), idx (N, k))`` → (N, 3, 3)
+    scatter matrices Σ_a c_a c_aᵀ of each point's neighbours ``points[idx[n]]`` about their mean — the sums
+    numpy forms for ``nb − nb.mean(1)`` and ``einsum("nki,nkj->nij")`` in the same order, so the same bits (checked
+    on 200 random clouds and the envs' views), without the (N, k, 3) arrays: 1.55 → 0.11 ms per 1024 points."""
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def cov(points, idx):
+        n, k = idx.shape
+        out = np.empty((n, 3, 3))
+        c = np.empty((k, 3))
+        for i in range(n):
+            m0, m1, m2 = 0.0, 0.0, 0.0
+            for a in range(k):
+                q = idx[i, a]
+                m0 += points[q, 0]
+                m1 += points[q, 1]
+                m2 += points[q, 2]
+            m0, m1, m2 = m0 / k, m1 / k, m2 / k
+            for a in range(k):
+                q = idx[i, a]
+                c[a, 0], c[a, 1], c[a, 2] = points[q, 0] - m0, points[q, 1] - m1, points[q, 2] - m2
+            for r in range(3):
+                for s in range(3):
+                    acc = 0.0
+                    for a in range(k):
+                        acc += c[a, r] * c[a, s]
+                    out[i, r, s] = acc
+        return out
+
+    return cov
 
 
 def estimate_normals(points: npt.ArrayLike, k: int = 16, viewpoint: npt.ArrayLike = (0.0, 0.0, 0.0)) -> np.ndarray:
@@ -58,9 +146,7 @@ def estimate_normals(points: npt.ArrayLike, k: int = 16, viewpoint: npt.ArrayLik
     from scipy.spatial import cKDTree  # imported on use: a worker that never estimates normals skips scipy.spatial
 
     _, idx = cKDTree(p).query(p, k=k)
-    nb = p[idx]  # (N, k, 3)
-    nb = nb - nb.mean(axis=1, keepdims=True)
-    cov = np.einsum("nki,nkj->nij", nb, nb)
+    cov = _neighbour_covariances()(p, np.asarray(idx, dtype=np.int64).reshape(n, k))  # (N, 3, 3)
     _, vecs = np.linalg.eigh(cov)
     normals = vecs[:, :, 0]
     flip = np.einsum("ni,ni->n", normals, np.asarray(viewpoint, dtype=np.float64) - p) < 0

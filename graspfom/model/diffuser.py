@@ -63,7 +63,13 @@ class AdaLNBlock(nn.Module):
 
 
 class PoseDenoiser(nn.Module):
-    """D_θ(h, x_t, t): (M, d), (M, 7), (M,) int → x0_hat (M, 7)."""
+    """D_θ(h, x_t, t): (S, d), (M, 7), (M,) int → x0_hat (M, 7), S dividing M.
+
+    Row m of x_t is conditioned on h[m // K], K = M / S: the K hypotheses of one seed point (one per anchor)
+    share its pose feature, so the condition and each block's adaLN modulation are computed once per seed and
+    broadcast over its K rows (the same function as repeating h K times; S = M is one feature per row). The K
+    rows of a seed must share their timestep.
+    """
 
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
@@ -86,8 +92,15 @@ class PoseDenoiser(nn.Module):
         nn.init.zeros_(self.out.bias)
 
     def forward(self, h: torch.Tensor, x_t: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-        cond = self.t_embed(timestep_embedding(t, self.d)) + self.h_proj(h)  # (M, d)
-        x = self.x_embed(x_t) + cond  # (M, d)
+        m, s = x_t.shape[0], h.shape[0]
+        if s == 0 or m % s:
+            raise ValueError(f"PoseDenoiser: {s} pose features must divide {m} noisy targets (K per feature)")
+        k = m // s
+        t_seed = t.reshape(s, k)[:, 0]  # (S,)
+        if k > 1 and not bool((t.reshape(s, k) == t_seed[:, None]).all()):
+            raise ValueError("PoseDenoiser: the K targets of one pose feature must share their timestep")
+        cond = (self.t_embed(timestep_embedding(t_seed, self.d)) + self.h_proj(h))[:, None]  # (S, 1, d)
+        x = self.x_embed(x_t).reshape(s, k, self.d) + cond  # (S, K, d)
         for block in self.blocks:
-            x = block(x, cond)  # (M, d)
-        return x_t + self.out(self.out_norm(x))  # (M, 7)
+            x = block(x, cond)  # (S, K, d); the modulation once per seed
+        return x_t + self.out(self.out_norm(x)).reshape(m, POSE_DIM)  # (M, 7)

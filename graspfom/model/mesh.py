@@ -85,17 +85,27 @@ def behind_depth(depth: np.ndarray, K: np.ndarray, margin: float, window: int = 
     return allowed
 
 
+def _dilated6(mask: np.ndarray) -> np.ndarray:
+    """``mask`` (3-D bool) or any of its 6 face neighbours: scipy's ``binary_dilation`` with the 6-connected cross
+    and nothing outside the array, by shifted ORs (~4x faster on a 40³ grid)."""
+    out = mask.copy()
+    for axis in range(mask.ndim):
+        lo, hi = [slice(None)] * mask.ndim, [slice(None)] * mask.ndim
+        lo[axis], hi[axis] = slice(None, -1), slice(1, None)
+        out[tuple(hi)] |= mask[tuple(lo)]
+        out[tuple(lo)] |= mask[tuple(hi)]
+    return out
+
+
 def _cut(volume: np.ndarray, level: float, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray,
          allowed: Sequence[AllowedSpace]) -> np.ndarray:
     """``volume`` intersected with every allowed space: min(logit − level, margin in voxels) + level at each voxel
     centre, so the level set is the predicted surface inside the allowed space and that space's boundary where
     the prediction crosses it."""
-    from scipy.ndimage import binary_dilation
-
     resolution = volume.shape[0]
     # the voxels inside the prediction and their 6 neighbours: every edge the level set crosses has both ends
     # here, so evaluating the spaces nowhere else changes no vertex
-    inside = np.nonzero(binary_dilation(volume > level))
+    inside = np.nonzero(_dilated6(volume > level))
     a = _axis(resolution)
     centres = np.stack([a[i] for i in inside], axis=-1)
     x = 0.5 * scale * centres @ np.asarray(R_cam_lat).T + np.asarray(shift)  # camera frame [m]
@@ -110,9 +120,10 @@ def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(V, 3) unit area-weighted normals of a mesh with outward winding (zero for a vertex in no face)."""
     tri = vertices[faces]
     fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length: twice the area
-    n = np.zeros_like(vertices)
-    for corner in range(3):
-        np.add.at(n, faces[:, corner], fn)
+    # the faces' normals summed onto their corners in the order first corners, second, third (np.add.at's order
+    # corner by corner, so the same sums to the bit; bincount is ~3x faster)
+    corners, weights = np.asarray(faces).T.reshape(-1), np.tile(fn, (3, 1))
+    n = np.stack([np.bincount(corners, weights=weights[:, a], minlength=len(vertices)) for a in range(3)], axis=1)
     return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
@@ -123,12 +134,82 @@ TAUBIN_LAMBDA, TAUBIN_MU = 0.5, -0.53
 def taubin_smooth(vertices: np.ndarray, faces: np.ndarray, iterations: int) -> np.ndarray:
     """(V, 3) vertices after ``iterations`` Taubin λ|μ steps of the uniform (umbrella) Laplacian over the mesh's
     edges: marching cubes' voxel-scale stair steps go, the shape's size stays (no shrinking, unlike plain Laplacian
-    smoothing). A vertex in no face stays where it is. Units and frame are the input's."""
-    from scipy.sparse import coo_matrix
+    smoothing). A vertex in no face stays where it is. Units and frame are the input's.
 
+    Compiled (numba): each vertex's neighbours in increasing index order, summed in that order and times
+    1 / degree — the arithmetic of a CSR adjacency matrix product (scipy's), so the same bits, ~2x faster."""
     v = np.asarray(vertices, dtype=np.float64)
     if iterations <= 0 or len(faces) == 0:
         return v
+    adjacency, smooth = _taubin_loops()
+    indptr, neighbours = adjacency(np.ascontiguousarray(faces, dtype=np.int64), len(v))
+    return smooth(v.copy(), indptr, neighbours, int(iterations), TAUBIN_LAMBDA, TAUBIN_MU)
+
+
+@functools.cache
+def _taubin_loops():
+    """The compiled loops of :func:`taubin_smooth` (numba, cached on disk; imported on first use)."""
+    import numba
+
+    jit = numba.njit(cache=True, nogil=True)
+
+    @jit
+    def adjacency(faces, n):  # CSR rows: each vertex's distinct edge neighbours, increasing
+        count = np.zeros(n + 1, dtype=np.int64)
+        for f in range(faces.shape[0]):
+            for c in range(3):
+                count[faces[f, c] + 1] += 2
+        start = np.cumsum(count)
+        fill = start[:-1].copy()
+        cols = np.empty(6 * faces.shape[0], dtype=np.int64)
+        for f in range(faces.shape[0]):
+            for c in range(3):
+                a, b = faces[f, c], faces[f, (c + 1) % 3]
+                cols[fill[a]] = b
+                fill[a] += 1
+                cols[fill[b]] = a
+                fill[b] += 1
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        out = 0
+        for r in range(n):
+            lo = start[r]
+            for i in range(lo + 1, start[r + 1]):  # insertion sort of the (few) entries of row r
+                x, j = cols[i], i - 1
+                while j >= lo and cols[j] > x:
+                    cols[j + 1] = cols[j]
+                    j -= 1
+                cols[j + 1] = x
+            row_start = out
+            for i in range(lo, start[r + 1]):
+                if out == row_start or cols[i] != cols[out - 1]:
+                    cols[out] = cols[i]
+                    out += 1
+            indptr[r + 1] = out
+        return indptr, cols[:out].copy()
+
+    @jit
+    def smooth(v, indptr, cols, iterations, lam, mu):
+        n = v.shape[0]
+        inverse = np.zeros(n)
+        for r in range(n):
+            if indptr[r + 1] > indptr[r]:
+                inverse[r] = 1.0 / np.float64(indptr[r + 1] - indptr[r])
+        out = np.empty_like(v)
+        for _ in range(iterations):
+            for step in (lam, mu):
+                for r in range(n):
+                    for a in range(3):
+                        if indptr[r + 1] == indptr[r]:  # in no face: the umbrella is the vertex itself
+                            out[r, a] = v[r, a] + step * (v[r, a] - v[r, a])
+                            continue
+                        total = 0.0
+                        for jj in range(indptr[r], indptr[r + 1]):
+                            total += v[cols[jj], a]
+                        out[r, a] = v[r, a] + step * (total * inverse[r] - v[r, a])
+                v, out = out, v
+        return v
+
+    return adjacency, smooth
     f = np.asarray(faces, dtype=np.int64)
     i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
     j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])

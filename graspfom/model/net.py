@@ -129,7 +129,8 @@ class GraspFoM(nn.Module):
                        quality=q, affordance_logits=a, mode_logits=self.e_mode(h), omega=omega)
 
     def denoise(self, h: torch.Tensor, x_t: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
-        """D_θ for (M, d) pose features, (M, 7) noisy targets and (M,) timesteps → (M, 7) x̂0."""
+        """D_θ for (S, d) pose features, (M, 7) noisy targets and (M,) timesteps → (M, 7) x̂0; S divides M and
+        targets m·K … m·K + K − 1 (K = M / S) read feature m (:class:`~graspfom.model.diffuser.PoseDenoiser`)."""
         return self.denoiser(h, x_t, t)
 
     def surface_logits(self, latent: torch.Tensor, p_bar: torch.Tensor) -> torch.Tensor:

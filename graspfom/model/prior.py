@@ -200,6 +200,31 @@ class OccupancyDecoder(nn.Module):
     def forward(self, latent: torch.Tensor, p_bar: torch.Tensor) -> torch.Tensor:
         return self.query(self.feature_grid(latent), p_bar)
 
+    @torch.no_grad()
+    def inference_grid(self, latent: torch.Tensor) -> torch.Tensor:
+        """(B, G, G, G, h) channels-last grid for :meth:`query_inference`: the feature grid with the input layer's
+        grid columns already applied at every voxel (W_g f; trilinear sampling is linear, so sampling W_g f equals
+        W_g times the sampled f)."""
+        features = self.feature_grid(latent)  # (B, h, G, G, G)
+        w_grid = self.inp.weight[:, : features.shape[1]]  # (h, h): the columns that read the sampled features
+        return torch.einsum("bcxyz,oc->bxyzo", features, w_grid).contiguous()
+
+    @torch.no_grad()
+    def query_inference(self, grid: torch.Tensor, p_bar: torch.Tensor) -> torch.Tensor:
+        """Logits (B, Q) at p̄ (B, Q, 3) from an :meth:`inference_grid` output: :meth:`query`'s function to float32
+        rounding, with the compiled channels-last sampler (:mod:`graspfom.model.trilinear`); no gradient."""
+        from graspfom.model.trilinear import sample_channels_last
+
+        h = grid.shape[-1]
+        sampled = torch.from_numpy(np.stack([sample_channels_last(grid[i].numpy(), p_bar[i].numpy())
+                                             for i in range(p_bar.shape[0])]))  # (B, Q, h) = W_g f(p̄)
+        w_fourier = self.inp.weight[:, h:]  # (h, 3 + 6 bands)
+        x = torch.addmm(self.inp.bias, fourier_features(p_bar, self.bands).reshape(-1, w_fourier.shape[1]),
+                        w_fourier.T).reshape(sampled.shape) + sampled
+        for block in self.blocks:
+            x = x + block(x)
+        return self.head(x)[..., 0]
+
 
 class BuiltinPrior:
     """The :class:`Prior` protocol over a (trained) :class:`CompletionPrior`, e.g. to fill a latent cache.
