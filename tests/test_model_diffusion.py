@@ -96,3 +96,23 @@ def test_training_loss_is_zero_for_a_perfect_denoiser():
 def test_bad_diffusion_config_names_the_field(field, value):
     with pytest.raises(ConfigError, match=field):
         dataclasses.replace(CFG, **{field: value})
+
+
+def test_denoiser_shares_one_pose_feature_over_its_k_hypotheses():
+    torch.manual_seed(0)
+    model = GraspFoM(CFG).eval()
+    for p in model.denoiser.parameters():  # non-trivial weights (the gates and output start at zero)
+        torch.nn.init.normal_(p, std=0.2)
+    s, k = 6, CFG.num_anchors
+    h, x = torch.randn(s, CFG.d_model), torch.randn(s * k, 7)
+    t = torch.full((s * k,), 12, dtype=torch.long)
+    with torch.no_grad():
+        shared = model.denoise(h, x, t)
+        repeated = model.denoise(h.repeat_interleave(k, dim=0), x, t)  # one feature per row
+    torch.testing.assert_close(shared, repeated, rtol=0, atol=1e-6)
+    with pytest.raises(ValueError, match="must divide"):
+        model.denoise(h[:5], x, t)
+    t_mixed = t.clone()
+    t_mixed[1] = 4  # two hypotheses of the first seed at different timesteps
+    with pytest.raises(ValueError, match="share their timestep"):
+        model.denoise(h, x, t_mixed)

@@ -333,3 +333,85 @@ def test_the_fit_margin_is_an_inference_setting_that_names_its_bounds():
     with pytest.raises(ConfigError, match=r"fit_margin must be None or a number in \[0, max_opening / 2 = 0\.05\), "
                                           r"got 0\.06"):
         dataclasses.replace(CFG, fit_margin=0.06)
+
+
+def _mesh_pieces():
+    """A noisy icosphere with shuffled faces and corners, one vertex in no face, plus a random face soup
+    (repeated and degenerate faces)."""
+    import trimesh
+
+    rng = np.random.default_rng(0)
+    m = trimesh.creation.icosphere(3)
+    v = np.vstack([np.asarray(m.vertices) + 0.01 * rng.normal(size=m.vertices.shape), [[3.0, 3.0, 3.0]]])
+    f = np.asarray(m.faces, dtype=np.int64)[rng.permutation(len(m.faces))][:, rng.permutation(3)]
+    return [(v, f), (rng.normal(size=(60, 3)), rng.integers(0, 50, (300, 3)))]
+
+
+def test_compiled_taubin_smoothing_is_the_sparse_matrix_arithmetic_bit_for_bit():
+    from scipy.sparse import coo_matrix
+
+    from graspfom.model.mesh import TAUBIN_LAMBDA, TAUBIN_MU, taubin_smooth
+
+    def definition(v, f, iterations):  # the umbrella operator as a CSR adjacency product
+        i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
+        j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
+        a = coo_matrix((np.ones(len(i)), (i, j)), shape=(len(v), len(v))).tocsr()
+        a.data[:] = 1.0
+        degree = np.asarray(a.sum(axis=1)).ravel()
+        inverse = np.where(degree > 0, 1.0 / np.maximum(degree, 1.0), 0.0)[:, None]
+        for _ in range(iterations):
+            for step in (TAUBIN_LAMBDA, TAUBIN_MU):
+                v = v + step * (np.where(inverse > 0, a @ v * inverse, v) - v)
+        return v
+
+    for v, f in _mesh_pieces():
+        before = v.copy()
+        for iterations in (1, 5):
+            np.testing.assert_array_equal(taubin_smooth(v, f, iterations), definition(v, f, iterations))
+        np.testing.assert_array_equal(v, before)  # the input is not changed
+        np.testing.assert_array_equal(taubin_smooth(v, f, 0), v)
+    assert np.array_equal(taubin_smooth(v, np.zeros((0, 3), dtype=np.int64), 5), v)
+
+
+def test_vertex_normals_dilation_and_face_centroids_equal_their_definitions():
+    from scipy.ndimage import binary_dilation
+
+    from graspfom.meshes import PredictedMesh, surface_points
+    from graspfom.model.mesh import _dilated6, vertex_normals
+
+    for v, f in _mesh_pieces():
+        tri = v[f]
+        fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        n = np.zeros_like(v)
+        for corner in range(3):
+            np.add.at(n, f[:, corner], fn)
+        np.testing.assert_array_equal(vertex_normals(v, f), n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300))
+        np.testing.assert_array_equal(surface_points(PredictedMesh(vertices=v, faces=f)), np.concatenate([v, tri.mean(axis=1)]))
+    rng = np.random.default_rng(1)
+    for fill in (0.0, 0.01, 0.3, 1.0):
+        mask = rng.random((12, 9, 7)) < fill
+        np.testing.assert_array_equal(_dilated6(mask), binary_dilation(mask))
+
+
+def test_channels_last_predictor_encodes_as_the_plain_model():
+    import copy
+
+    from graspfom.model.batching import collate_objects, prepare_object
+
+    torch.manual_seed(0)
+    model = GraspFoM(MODEL_PRESETS["gfom-S"]).eval()
+    model.set_anchors(np.random.default_rng(0).uniform(-0.8, 0.8, tuple(model.anchors.shape)))
+    plain = copy.deepcopy(model)
+    predictor = GraspFoMPredictor(model)  # puts the conv weights channels-last
+    assert predictor.model.prior.stem.weight.is_contiguous(memory_format=torch.channels_last_3d)
+    rng = np.random.default_rng(0)
+    objs = []
+    for centre in ([0.0, 0.0, 0.6], [0.08, -0.02, 0.7]):
+        p = rng.normal(size=(300, 3)) * 0.02 + centre
+        objs.append(prepare_object(p, -p / np.linalg.norm(p, axis=1, keepdims=True), predictor.config, rng))
+    batch = collate_objects(objs)
+    with torch.no_grad():
+        a, b = plain.encode(batch), predictor.model.encode(batch)
+    for name in ("latent_updated", "grasp_logits", "quality", "pose_features", "mode_logits"):
+        x, y = getattr(a, name), getattr(b, name)
+        torch.testing.assert_close(y, x, rtol=0, atol=1e-4 * max(1.0, float(x.abs().max())))

@@ -141,3 +141,36 @@ def test_builtin_prior_implements_the_protocol(tmp_path):
     LatentCache(tmp_path).save("v", out)
     with pytest.raises(ValueError, match="no finite point"):
         prior(np.zeros((6, 8, 3), np.uint8), np.zeros((6, 8), bool), pm)
+
+
+def test_compiled_channels_last_sampler_equals_grid_sample_inside_on_and_outside_the_cube():
+    from graspfom.model.trilinear import sample_channels_last
+
+    g = torch.Generator().manual_seed(3)
+    grid = torch.randn(1, 32, 16, 16, 16, generator=g)
+    # inside, on voxel centres, on the faces and corners of the cube, and beyond it (the border value)
+    p = torch.cat([torch.rand(500, 3, generator=g) * 2 - 1, torch.rand(200, 3, generator=g) * 3.0 - 1.5,
+                   torch.tensor([[-1.0, -1.0, -1.0], [1.0, 1.0, 1.0], [1.0, -1.0, 0.0], [-1 + 1 / 16, 1 - 1 / 16, 0.0]])])
+    expected = sample_grid(grid, p[None])[0].numpy()
+    got = sample_channels_last(grid[0].permute(1, 2, 3, 0).numpy(), p.numpy())
+    assert got.shape == expected.shape and got.dtype == np.float32
+    np.testing.assert_allclose(got, expected, rtol=0, atol=2e-6 * float(np.abs(expected).max()))
+    with pytest.raises(ValueError, match="grid must be"):
+        sample_channels_last(np.zeros((4, 4, 5, 2)), np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="p_bar must be"):
+        sample_channels_last(np.zeros((4, 4, 4, 2)), np.zeros((1, 2)))
+    assert sample_channels_last(np.zeros((4, 4, 4, 2)), np.zeros((0, 3))).shape == (0, 2)
+
+
+def test_inference_query_is_the_decoder_function():
+    from graspfom.model import GraspFoM
+
+    torch.manual_seed(0)
+    decoder = GraspFoM(CFG).h_surf.eval()
+    latent = torch.randn(3, CFG.latent_channels, CFG.latent_res, CFG.latent_res, CFG.latent_res)
+    p = torch.rand(3, 400, 3) * 2.2 - 1.1
+    with torch.no_grad():
+        expected = decoder.query(decoder.feature_grid(latent), p)
+        got = decoder.query_inference(decoder.inference_grid(latent), p)
+    assert got.shape == expected.shape == (3, 400)
+    torch.testing.assert_close(got, expected, rtol=0, atol=1e-5 * float(expected.abs().max()))

@@ -4,8 +4,8 @@
     python -m benchmarks.speed.sweep_speed --policies topdown graspfom --episodes 6 --before-after
 
 For each policy: the same episodes with 1 and with 2 worker processes, wall time including worker
-start-up, and the ratio measured in the same run; the median policy time per observation on one worker;
-``step share`` is the attempts' own physics, IK and
+start-up, and the ratio measured in the same run; the median policy time per observation on one worker, and
+over the episodes' first observations (``first obs``: the full scene, e.g. Clutter-v0's 5 objects); ``step share`` is the attempts' own physics, IK and
 rendering (``t_step``) over the workers' wall time (1.0 would mean resets, policy, metrics and start-up
 cost nothing). Warm caches first (SDFs, labels) so the first policy does not pay for them: ``--warmup``
 runs one episode of each policy beforehand.
@@ -40,13 +40,15 @@ from benchmarks.run.sweep import SweepConfig, run_sweep
 
 @dataclass(frozen=True)
 class Measured:
-    """One sweep: wall time [s] (worker start-up included), attempts, the sum of their ``t_step`` [s] and the
-    median ``t_policy`` [s] per observation."""
+    """One sweep: wall time [s] (worker start-up included), attempts, the sum of their ``t_step`` [s], the
+    median ``t_policy`` [s] per observation and over the episodes' first observations (the full scene, every
+    object of the episode still there)."""
 
     wall_s: float
     attempts: int
     step_s: float
     policy_s: float
+    first_policy_s: float
 
     @property
     def per_min(self) -> float:
@@ -78,9 +80,10 @@ def measure(policy: str, episodes: int, workers: int, metrics: bool, seed: int, 
         summary = run_sweep(cfg, Path(tmp) / "run", workers=workers, progress=False)
         wall = time.perf_counter() - t0
         rows = [json.loads(line) for line in (Path(tmp) / "run" / "attempts.jsonl").read_text().splitlines()]
-    policy = sorted(float(r.get("t_policy") or 0.0) for r in rows) or [0.0]
+    policy = [float(r.get("t_policy") or 0.0) for r in rows]
+    first = [float(r.get("t_policy") or 0.0) for r in rows if r.get("attempt") == 0]
     return Measured(wall, int(summary["attempts"]), sum(float(r.get("t_step") or 0.0) for r in rows),
-                    policy[len(policy) // 2])
+                    statistics.median(policy or [0.0]), statistics.median(first or [0.0]))
 
 
 def _settings(policy: str, before: bool) -> tuple[dict, dict, int | None]:
@@ -109,7 +112,7 @@ def main(argv: list[str] | None = None) -> None:
             measure(policy, 1, 1, metrics, args.seed, {})
     settings = ("before", "after") if args.before_after else ("after",)
     print(f"{'policy':<10} {'setting':<7} {'attempts':>8} {'1 worker /min':>14} {'2 workers /min':>15} {'ratio':>6} "
-          f"{'step share 1w':>14} {'2w':>5} {'policy s/obs 1w':>16}")
+          f"{'step share 1w':>14} {'2w':>5} {'policy s/obs 1w':>16} {'first obs':>9}")
     for policy in args.policies:
         per_min = {}
         for name in settings:
@@ -128,7 +131,7 @@ def main(argv: list[str] | None = None) -> None:
                 spread = f"  (pairs {ratios[0]:.2f}–{ratios[-1]:.2f}, median {statistics.median(ratios):.2f})"
             print(f"{policy:<10} {name:<7} {one.attempts:>8} {one_rate:>14.1f} {two_rate:>15.1f} "
                   f"{two_rate / one_rate:>6.2f} {one.step_s / one.wall_s:>14.2f} "
-                  f"{two.step_s / (2 * two.wall_s):>5.2f} {one.policy_s:>16.3f}{spread}")
+                  f"{two.step_s / (2 * two.wall_s):>5.2f} {one.policy_s:>16.3f} {one.first_policy_s:>9.3f}{spread}")
         if len(per_min) == 2:
             (b1, b2), (a1, a2) = per_min["before"], per_min["after"]
             print(f"{policy:<10} {'after/before':<7} {'':>8} {a1 / b1:>14.2f} {a2 / b2:>15.2f}")
