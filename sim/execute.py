@@ -207,18 +207,34 @@ def plan_either_flip(T_tcp: np.ndarray, cfg: SimConfig, planner: Planner) -> tup
     return (second, True) if second.ok else (first, False)
 
 
-def attempts_can_start(grasps_world: GraspGroup, cfg: SimConfig) -> np.ndarray:
-    """(N,) bool: each grasp (world frame, ``cfg``'s robot) passes the attempt's ``check`` and ``ik`` stages —
-    the same tcp target, placement test and waypoint IK (seeds, tolerances, either jaw flip) that
-    :meth:`Attempt.prepare` runs — so executing it would not end ``unreachable``. Kinematics only: the IK model
-    holds the robot and the table, never the objects, so a policy may ask this of any grasp it considers."""
-    group, _ = grasps_world.clipped_widths(DEFAULT_GRIPPER.max_opening)
-    targets = group.tcp_poses()
-    placed = np.array([not placement_problem(T) for T in targets], dtype=bool)
-    if cfg.robot == "floating":  # the floating hand's plan is its targets: any placed grasp starts
-        return placed
+def tcp_target(grasp: GraspGroup, T_world_frame: np.ndarray) -> tuple[GraspGroup, float | None, bool, np.ndarray]:
+    """The attempt's ``check`` of one grasp row (frame of ``T_world_frame``): (the row with its rotation
+    re-orthonormalised and its width clipped to the opening, the rotation's orthonormality error when it is beyond
+    the tolerance (None: valid), width clipped, the row's ``T_world_tcp``).
+    One computation for :meth:`Attempt.prepare` and :func:`attempts_can_start`, so a start check plans the very
+    target the attempt will (and the IK's chain memo answers the attempt)."""
+    group, rot_check = grasp.checked_rotations()
+    group, clipped = group.clipped_widths(DEFAULT_GRIPPER.max_opening)
+    invalid = None if bool(rot_check.valid[0]) else float(rot_check.error[0])
+    return group, invalid, bool(clipped[0]), T_world_frame @ group.tcp_poses()[0]
+
+
+def attempts_can_start(grasps: GraspGroup, cfg: SimConfig, T_world_frame: npt.ArrayLike | None = None) -> np.ndarray:
+    """(N,) bool: each grasp (frame of ``T_world_frame``; None: the world frame; ``cfg``'s robot) passes the
+    attempt's ``check`` and ``ik`` stages — the same rotation test, tcp target (:func:`tcp_target`), placement
+    test and waypoint IK (seeds, tolerances, either jaw flip) that :meth:`Attempt.prepare` runs — so executing
+    it would end neither ``invalid`` nor ``unreachable``. Kinematics only: the IK model holds the robot and the
+    table, never the objects, so a policy may ask this of any grasp it considers."""
+    T_wf = np.eye(4) if T_world_frame is None else check_transform("T_world_frame", T_world_frame)
     planner = functools.partial(plan_joint_refs, shared_ik())
-    return np.array([ok and plan_either_flip(T, cfg, planner)[0].ok for ok, T in zip(placed, targets)], dtype=bool)
+    out = np.zeros(len(grasps), dtype=bool)
+    for i in range(len(grasps)):
+        _, invalid, _, T = tcp_target(grasps[i:i + 1], T_wf)
+        if invalid is not None or placement_problem(T):
+            continue
+        # the floating hand's plan is its targets: any placed grasp starts
+        out[i] = cfg.robot == "floating" or plan_either_flip(T, cfg, planner)[0].ok
+    return out
 
 
 class Attempt:
@@ -303,14 +319,10 @@ class Attempt:
         """
         t_start = self._t_start
         group, T_wc = _parse(grasp, T_world_cam)
-        g = DEFAULT_GRIPPER
-        group, rot_check = group.checked_rotations()
-        if not bool(rot_check.valid[0]):
-            return self.result(Verdict(Outcome.INVALID, f"rotation is not orthonormal within 1e-3 "
-                                       f"(error {float(rot_check.error[0]):.3g})"))
-        group, clipped = group.clipped_widths(g.max_opening)
-        T_tcp = T_wc @ group.tcp_poses()[0]
-        unplanned = PreparedGrasp(float(group.widths[0]), bool(clipped[0]), T_wc @ group.poses[0], False,
+        checked, invalid, clipped, T_tcp = tcp_target(group, T_wc)
+        if invalid is not None:
+            return self.result(Verdict(Outcome.INVALID, f"rotation is not orthonormal within 1e-3 (error {invalid:.3g})"))
+        unplanned = PreparedGrasp(float(checked.widths[0]), clipped, T_wc @ checked.poses[0], False,
                                   WaypointPlan(None, {}, False))
         self.timings["check"] = time.perf_counter() - t_start
         problem = placement_problem(T_tcp)

@@ -197,6 +197,34 @@ def test_the_start_check_agrees_with_the_attempts_own_ik(scene):
         sim.close()
 
 
+def test_the_attempt_executes_the_plan_the_start_check_solved(scene, monkeypatch):
+    # camera-frame grasps: the check computes the attempt's own target, so the attempt's IK is a memo hit
+    from sim.ik import PandaIK
+
+    obs, c, top = scene
+    T_wc = obs["T_world_cam"]
+    sim = Simulator([], [], SimConfig())
+    solves = []
+    real = PandaIK.solve_robust
+    monkeypatch.setattr(PandaIK, "solve_robust", lambda self, *a, **k: solves.append(1) or real(self, *a, **k))
+    try:
+        rng = np.random.default_rng(5)
+        tilt, az = np.deg2rad(rng.uniform(0, 60, 6)), rng.uniform(0, 2 * np.pi, 6)
+        a = np.stack([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), -np.cos(tilt)], axis=1)
+        R = np.stack([look_rotation(ai, [0.0, 0.0, 1.0]) for ai in a])
+        centres = np.column_stack([rng.uniform(-0.15, 0.15, 6), rng.uniform(-0.15, 0.15, 6), rng.uniform(0.02, 0.1, 6)])
+        cam = GraspGroup.from_poses(R, centres, np.full(6, 0.05), depths=np.full(6, 0.02)).transformed(invert_transform(T_wc))
+        for i in range(len(cam)):
+            solves.clear()
+            ok = attempts_can_start(cam[i:i + 1], SimConfig(), T_wc)[0]
+            checked = len(solves)
+            assert checked > 0
+            assert (sim.precheck(cam.array[i], T_wc) is None) == ok
+            assert len(solves) == checked  # the attempt solved nothing again
+    finally:
+        sim.close()
+
+
 def test_reach_ranks_an_unreachable_high_score_grasp_below_a_reachable_one(scene):
     obs, c, top = scene
     sim = Simulator([], [], SimConfig())
