@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 
 from graspfom.grasp import rotation_angle_between
-from sim.ik import PandaIK, shared_ik
+from sim.ik import PandaIK, default_seeds, shared_ik
 from sim.robot import ARM_JOINTS, FINGER_JOINTS, PANDA_DQ_MAX, PARK_Q
 from sim.scene import FLOATING_PARK
 
@@ -81,9 +81,15 @@ def plan_joint_refs(ik: PandaIK, targets: list[np.ndarray], q_start: np.ndarray 
                     rot_tol: float) -> tuple[list[np.ndarray], list[tuple[float, float]]]:
     """The arm's plan of ``targets`` (``T_world_tcp``, in order), each IK seeded with the previous solution
     (the first with :func:`sim.ik.default_seeds` of ``q_start``); returns (7,) joint refs and residuals.
-    Kinematics only (the IK model holds the robot and the table), so the same targets always plan the same
-    (:meth:`sim.ik.PandaIK.solve_chain` remembers the last few chains)."""
-    return ik.solve_chain(targets, q_start, pos_tol, rot_tol)
+    Kinematics only (the IK model holds the robot and the table), so the same targets always plan the same."""
+    refs, res = [], []
+    q_prev = q_start
+    for T in targets:
+        r = ik.solve_robust(T, default_seeds(q_prev), pos_tol, rot_tol)
+        refs.append(r.q)
+        res.append((r.pos_err, r.rot_err))
+        q_prev = r.q
+    return refs, res
 
 
 class ArmDriver(HandDriver):

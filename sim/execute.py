@@ -211,8 +211,8 @@ def tcp_target(grasp: GraspGroup, T_world_frame: np.ndarray) -> tuple[GraspGroup
     """The attempt's ``check`` of one grasp row (frame of ``T_world_frame``): (the row with its rotation
     re-orthonormalised and its width clipped to the opening, the rotation's orthonormality error when it is beyond
     the tolerance (None: valid), width clipped, the row's ``T_world_tcp``).
-    One computation for :meth:`Attempt.prepare` and :func:`attempts_can_start`, so a start check plans the very
-    target the attempt will (and the IK's chain memo answers the attempt)."""
+    One computation for :meth:`Attempt.prepare` and :func:`attempts_can_start`, so a start check plans the
+    target the attempt will (given the same camera pose)."""
     group, rot_check = grasp.checked_rotations()
     group, clipped = group.clipped_widths(DEFAULT_GRIPPER.max_opening)
     invalid = None if bool(rot_check.valid[0]) else float(rot_check.error[0])

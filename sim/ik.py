@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import functools
 import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import mink
@@ -31,8 +30,6 @@ AVOID_GEOMS = tuple(f"link{i}_geom" for i in range(2, 8))
 SOLVER = "daqp"
 #: A solve whose error shrank by less than 2 % over this many iterations is abandoned.
 STALL_ITERS = 15
-#: Chains of targets :meth:`PandaIK.solve_chain` remembers (a few attempts' plans, both jaw flips).
-CHAIN_MEMO = 16
 
 
 @dataclass(frozen=True)
@@ -85,7 +82,6 @@ class PandaIK:
         q_ready = self.cfg.q.copy()
         q_ready[self._qadr] = READY_Q
         self.posture.set_target(q_ready)
-        self._chains: OrderedDict[bytes, tuple[list[np.ndarray], list[tuple[float, float]]]] = OrderedDict()
         self.limits = [
             mink.ConfigurationLimit(model),
             mink.VelocityLimit(model, {j: float(v) for j, v in zip(ARM_JOINTS, PANDA_DQ_MAX)}),
@@ -93,33 +89,6 @@ class PandaIK:
                                          minimum_distance_from_collisions=0.01,
                                          collision_detection_distance=0.12),
         ]
-
-    def solve_chain(self, targets: list[np.ndarray], q_start: np.ndarray | None, pos_tol: float, rot_tol: float
-                    ) -> tuple[list[np.ndarray], list[tuple[float, float]]]:
-        """(7,) joint solutions and (position [m], rotation [rad]) residuals of ``targets`` (``T_world_tcp``, in
-        order), each :meth:`solve_robust` from :func:`default_seeds` of the previous solution (the first of
-        ``q_start``). A solve depends only on its target and seeds (each starts from its seed; the fingers and
-        the table never move), so the last :data:`CHAIN_MEMO` chains are kept and the same inputs, bit for bit,
-        return copies of the same answer — e.g. a policy's start check of a grasp and the attempt that then
-        executes it."""
-        key = b"|".join([np.float64(pos_tol).tobytes(), np.float64(rot_tol).tobytes(),
-                         b"-" if q_start is None else np.asarray(q_start, dtype=np.float64).tobytes()]
-                        + [np.asarray(T, dtype=np.float64).tobytes() for T in targets])
-        hit = self._chains.get(key)
-        if hit is None:
-            refs, res = [], []
-            q_prev = q_start
-            for T in targets:
-                r = self.solve_robust(T, default_seeds(q_prev), pos_tol, rot_tol)
-                refs.append(r.q)
-                res.append((r.pos_err, r.rot_err))
-                q_prev = r.q
-            hit = self._chains[key] = (refs, res)
-            while len(self._chains) > CHAIN_MEMO:
-                self._chains.popitem(last=False)
-        else:
-            self._chains.move_to_end(key)
-        return [q.copy() for q in hit[0]], list(hit[1])
 
     def fk(self, q: np.ndarray) -> np.ndarray:
         """``T_world_tcp`` (4, 4) at arm angles ``q`` (7,)."""

@@ -197,30 +197,26 @@ def test_the_start_check_agrees_with_the_attempts_own_ik(scene):
         sim.close()
 
 
-def test_the_attempt_executes_the_plan_the_start_check_solved(scene, monkeypatch):
-    # camera-frame grasps: the check computes the attempt's own target, so the attempt's IK is a memo hit
-    from sim.ik import PandaIK
-
+def test_the_start_check_of_camera_frame_grasps_is_the_attempts_check(scene):
+    # the filter passes camera-frame rows and the camera pose, as the env's attempt receives them
     obs, c, top = scene
-    T_wc = obs["T_world_cam"]
+    T_wc = obs["T_world_cam"].astype(np.float64)
     sim = Simulator([], [], SimConfig())
-    solves = []
-    real = PandaIK.solve_robust
-    monkeypatch.setattr(PandaIK, "solve_robust", lambda self, *a, **k: solves.append(1) or real(self, *a, **k))
     try:
         rng = np.random.default_rng(5)
-        tilt, az = np.deg2rad(rng.uniform(0, 60, 6)), rng.uniform(0, 2 * np.pi, 6)
+        tilt, az = np.deg2rad(rng.uniform(0, 85, 12)), rng.uniform(0, 2 * np.pi, 12)
         a = np.stack([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), -np.cos(tilt)], axis=1)
         R = np.stack([look_rotation(ai, [0.0, 0.0, 1.0]) for ai in a])
-        centres = np.column_stack([rng.uniform(-0.15, 0.15, 6), rng.uniform(-0.15, 0.15, 6), rng.uniform(0.02, 0.1, 6)])
-        cam = GraspGroup.from_poses(R, centres, np.full(6, 0.05), depths=np.full(6, 0.02)).transformed(invert_transform(T_wc))
-        for i in range(len(cam)):
-            solves.clear()
-            ok = attempts_can_start(cam[i:i + 1], SimConfig(), T_wc)[0]
-            checked = len(solves)
-            assert checked > 0
-            assert (sim.precheck(cam.array[i], T_wc) is None) == ok
-            assert len(solves) == checked  # the attempt solved nothing again
+        centres = np.column_stack([rng.uniform(-0.25, 0.25, 12), rng.uniform(-0.25, 0.25, 12), rng.uniform(0.0, 0.2, 12)])
+        world = GraspGroup.from_poses(R, centres, np.full(12, 0.05), depths=np.full(12, 0.02))
+        cam = world.transformed(invert_transform(T_wc))
+        rows = cam.array.copy()
+        rows[0, 4:13] *= 1.01  # a rotation 1 % off orthonormal: the attempt would end invalid
+        cam = GraspGroup(rows)
+        ok = attempts_can_start(cam, SimConfig(), T_wc)
+        expected = np.array([sim.precheck(cam.array[i], T_wc) is None for i in range(len(cam))])
+        np.testing.assert_array_equal(ok, expected)
+        assert not ok[0] and 0 < ok.sum() < len(ok)
     finally:
         sim.close()
 
