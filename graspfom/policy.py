@@ -18,7 +18,7 @@ import numpy as np
 
 from graspfom.grasp import GraspGroup
 from graspfom.meshes import PredictedMesh
-from graspfom.observation import ObjectCloud, camera_pose, object_clouds, scene_points
+from graspfom.observation import ObjectCloud, camera_pose, mask_labels, object_clouds, scene_points
 
 
 @dataclass(frozen=True)
@@ -120,7 +120,7 @@ class GraspFoMPolicy:
         cfg = self.config
         mask = np.asarray(obs["mask"])
         clouds = object_clouds(obs, min_points=1, max_points=cfg.max_points, rng=self._rng)
-        reasons = {int(v): "no pixel with depth (holes or no return)" for v in np.unique(mask) if v > 0}
+        reasons = {int(v): "no pixel with depth (holes or no return)" for v in mask_labels(mask) if v > 0}
         cut = set() if cfg.border_objects else border_labels(mask)
         usable = []
         for c in clouds:

@@ -78,7 +78,7 @@ from graspfom.grasp.lever import gravity_lever
 from graspfom.grasp.reach import PANDA_REACH, ReachModel
 from graspfom.grasp.transforms import transform_points
 from graspfom.meshes import PredictedMesh, surface_points, volume_centroid
-from graspfom.observation import camera_pose, labelled_scene_points, voxel_first
+from graspfom.observation import camera_pose, labelled_scene_points, mask_labels, voxel_first
 from graspfom.policy import Policy, PolicyOutput
 from graspfom.validation import check_int, check_number
 from sim import SimConfig
@@ -454,7 +454,7 @@ def object_obstacles(points: np.ndarray, labels: np.ndarray, voxel: float) -> li
     """One :class:`Obstacles` per object of the instance mask: its observed points (``points`` with their mask
     ``labels``, :func:`graspfom.observation.labelled_scene_points`), one per ``voxel``."""
     out = []
-    for label in np.unique(labels[labels > 0]):
+    for label in mask_labels(labels[labels > 0]):
         pts = points[labels == label]
         out.append(Obstacles(pts[voxel_first(pts, voxel)]))
     return out

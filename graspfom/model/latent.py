@@ -13,7 +13,7 @@ import torch
 from torch import nn
 
 from graspfom.model.config import ModelConfig
-from graspfom.model.prior import fourier_features, sample_grid
+from graspfom.model.prior import PointwiseConv3d, fourier_features, sample_grid
 
 
 class ShapeEncoder(nn.Module):
@@ -22,7 +22,8 @@ class ShapeEncoder(nn.Module):
     def __init__(self, config: ModelConfig) -> None:
         super().__init__()
         c = config.shape_channels
-        self.net = nn.Sequential(nn.Conv3d(config.latent_channels, c, 3, padding=1), nn.SiLU(), nn.Conv3d(c, c, 1))
+        self.net = nn.Sequential(nn.Conv3d(config.latent_channels, c, 3, padding=1), nn.SiLU(),
+                                 PointwiseConv3d(c, c))
 
     def forward(self, latent: torch.Tensor) -> torch.Tensor:
         return self.net(latent)

@@ -94,8 +94,20 @@ def sample_grid(grid: torch.Tensor, p_bar: torch.Tensor) -> torch.Tensor:
 def fourier_features(p_bar: torch.Tensor, bands: int) -> torch.Tensor:
     """[p̄, sin(2^k π p̄), cos(2^k π p̄)] for k < bands: (..., 3) → (..., 3 + 6·bands)."""
     freqs = (2.0 ** torch.arange(bands, dtype=p_bar.dtype, device=p_bar.device)) * torch.pi
-    angles = p_bar[..., None] * freqs  # (..., 3, bands)
-    return torch.cat([p_bar, angles.sin().flatten(-2), angles.cos().flatten(-2)], dim=-1)
+    angles = (p_bar[..., None] * freqs).flatten(-2)  # (..., 3·bands), axis-major
+    return torch.cat([p_bar, angles.sin(), angles.cos()], dim=-1)
+
+
+class PointwiseConv3d(nn.Conv3d):
+    """A 1×1×1 ``Conv3d`` (the same parameters and state-dict entries) computed as a linear map over the channels
+    of each voxel: on a channels-last grid that is one matrix product with no layout change (oneDNN takes no 1×1
+    3D convolution: the generic loop ran 2× slower and returned a channels-first grid)."""
+
+    def __init__(self, in_channels: int, out_channels: int) -> None:
+        super().__init__(in_channels, out_channels, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return F.linear(x.movedim(1, -1), self.weight.flatten(1), self.bias).movedim(-1, 1)
 
 
 class ResBlock3d(nn.Module):
@@ -129,7 +141,7 @@ def scatter_mean_to_grid(features: torch.Tensor, p_bar: torch.Tensor, weight: to
     # (B, res³, C) sums of weighted features
     counts = features.new_zeros(b, res**3).scatter_add_(1, flat, w)  # (B, res³)
     mean = sums / counts.clamp_min(1.0)[..., None]
-    return mean.transpose(1, 2).reshape(b, c, res, res, res)
+    return mean.reshape(b, res, res, res, c).movedim(-1, 1)  # a channels-last view: what the 3D convs want
 
 
 class CompletionPrior(nn.Module):
@@ -180,7 +192,7 @@ class OccupancyDecoder(nn.Module):
         super().__init__()
         h, self.bands = config.decoder_hidden, config.fourier_bands
         self.grid_net = nn.Sequential(nn.Conv3d(config.latent_channels, h, 3, padding=1), nn.SiLU(),
-                                      nn.Conv3d(h, h, 1))
+                                      PointwiseConv3d(h, h))
         self.inp = nn.Linear(h + 3 + 6 * self.bands, h)
         self.blocks = nn.ModuleList([nn.Sequential(nn.SiLU(), nn.Linear(h, h), nn.SiLU(), nn.Linear(h, h))
                                      for _ in range(2)])
@@ -221,9 +233,10 @@ class OccupancyDecoder(nn.Module):
         w_fourier = self.inp.weight[:, h:]  # (h, 3 + 6 bands)
         x = torch.addmm(self.inp.bias, fourier_features(p_bar, self.bands).reshape(-1, w_fourier.shape[1]),
                         w_fourier.T).reshape(sampled.shape) + sampled
-        for block in self.blocks:
-            x = x + block(x)
-        return self.head(x)[..., 0]
+        for block in self.blocks:  # x + Linear(SiLU(Linear(SiLU(x)))), the inner activation and the sum in place
+            _, first, _, second = block
+            x += second(F.silu(first(F.silu(x)), inplace=True))
+        return F.linear(F.silu(x, inplace=True), self.head[1].weight, self.head[1].bias)[..., 0]
 
 
 class BuiltinPrior:

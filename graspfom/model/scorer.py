@@ -11,10 +11,11 @@
 from __future__ import annotations
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from graspfom.model.config import ModelConfig
-from graspfom.model.prior import OccupancyDecoder
+from graspfom.model.prior import OccupancyDecoder, PointwiseConv3d
 
 SUMMARY_EPS = 1e-6
 
@@ -60,7 +61,7 @@ class LatentUpdater(nn.Module):
         super().__init__()
         h, c = config.prior_hidden, config.latent_channels
         self.summary_proj = nn.Linear(config.d_model, h)
-        self.net = nn.Sequential(nn.Conv3d(c + h, h, 1), nn.SiLU())
+        self.net = nn.Sequential(PointwiseConv3d(c + h, h), nn.SiLU())
         self.out = nn.Conv3d(h, c, 3, padding=1)
         self.initialize_weights()
 
@@ -69,8 +70,11 @@ class LatentUpdater(nn.Module):
         nn.init.zeros_(self.out.bias)
 
     def forward(self, summary: torch.Tensor, latent: torch.Tensor) -> torch.Tensor:
-        g = self.summary_proj(summary)[:, :, None, None, None].expand(-1, -1, *latent.shape[2:])  # (B, h, G, G, G)
-        return self.out(self.net(torch.cat([latent, g], dim=1)))  # (B, C_z, G, G, G)
+        # net[0] on [latent; g] with g the same at every voxel: W_z z per voxel plus (W_g g + b) once per object
+        pointwise, c = self.net[0], latent.shape[1]
+        per_object = F.linear(self.summary_proj(summary), pointwise.weight.flatten(1)[:, c:], pointwise.bias)  # (B, h)
+        x = F.linear(latent.movedim(1, -1), pointwise.weight.flatten(1)[:, :c]) + per_object[:, None, None, None]
+        return self.out(self.net[1](x).movedim(-1, 1))  # (B, C_z, G, G, G)
 
 
 class SurfaceHead(OccupancyDecoder):
