@@ -177,17 +177,21 @@ def test_clearance_drops_fingertips_that_would_land_just_above_a_surface(cracker
     assert len(grown.grasps) == 0 and "1 collide with the observed scene" in grown.reasons[0]
 
 
+def _random_world_grasps(rng: np.random.Generator, n: int) -> GraspGroup:
+    """n world-frame grasps over the table, approaches tilted 0–85° from straight down, some out of reach."""
+    tilt, az = np.deg2rad(rng.uniform(0, 85, n)), rng.uniform(0, 2 * np.pi, n)
+    a = np.stack([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), -np.cos(tilt)], axis=1)
+    R = np.stack([look_rotation(ai, [0.0, 0.0, 1.0]) for ai in a])
+    centres = np.column_stack([rng.uniform(-0.25, 0.25, n), rng.uniform(-0.25, 0.25, n), rng.uniform(0.0, 0.2, n)])
+    return GraspGroup.from_poses(R, centres, np.full(n, 0.05), depths=np.full(n, 0.02))
+
+
 def test_the_start_check_agrees_with_the_attempts_own_ik(scene):
     # attempts_can_start is what the filter asks; Simulator.precheck is what executing the grasp would do first.
     obs, c, top = scene
     sim = Simulator([], [], SimConfig())
     try:
-        rng = np.random.default_rng(3)
-        tilt, az = np.deg2rad(rng.uniform(0, 85, 24)), rng.uniform(0, 2 * np.pi, 24)
-        a = np.stack([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), -np.cos(tilt)], axis=1)
-        R = np.stack([look_rotation(ai, [0.0, 0.0, 1.0]) for ai in a])
-        centres = np.column_stack([rng.uniform(-0.25, 0.25, 24), rng.uniform(-0.25, 0.25, 24), rng.uniform(0.0, 0.2, 24)])
-        world = GraspGroup.from_poses(R, centres, np.full(24, 0.05), depths=np.full(24, 0.02))
+        world = _random_world_grasps(np.random.default_rng(3), 24)
         ok = attempts_can_start(world, SimConfig())
         expected = np.array([sim.precheck(world.array[i], np.eye(4)) is None for i in range(len(world))])
         np.testing.assert_array_equal(ok, expected)
@@ -203,13 +207,7 @@ def test_the_start_check_of_camera_frame_grasps_is_the_attempts_check(scene):
     T_wc = obs["T_world_cam"].astype(np.float64)
     sim = Simulator([], [], SimConfig())
     try:
-        rng = np.random.default_rng(5)
-        tilt, az = np.deg2rad(rng.uniform(0, 85, 12)), rng.uniform(0, 2 * np.pi, 12)
-        a = np.stack([np.sin(tilt) * np.cos(az), np.sin(tilt) * np.sin(az), -np.cos(tilt)], axis=1)
-        R = np.stack([look_rotation(ai, [0.0, 0.0, 1.0]) for ai in a])
-        centres = np.column_stack([rng.uniform(-0.25, 0.25, 12), rng.uniform(-0.25, 0.25, 12), rng.uniform(0.0, 0.2, 12)])
-        world = GraspGroup.from_poses(R, centres, np.full(12, 0.05), depths=np.full(12, 0.02))
-        cam = world.transformed(invert_transform(T_wc))
+        cam = _random_world_grasps(np.random.default_rng(5), 12).transformed(invert_transform(T_wc))
         rows = cam.array.copy()
         rows[0, 4:13] *= 1.01  # a rotation 1 % off orthonormal: the attempt would end invalid
         cam = GraspGroup(rows)
