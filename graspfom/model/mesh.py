@@ -87,7 +87,7 @@ def behind_depth(depth: np.ndarray, K: np.ndarray, margin: float, window: int = 
 
 def _dilated6(mask: np.ndarray) -> np.ndarray:
     """``mask`` (3-D bool) or any of its 6 face neighbours: scipy's ``binary_dilation`` with the 6-connected cross
-    and nothing outside the array, by shifted ORs (~4x faster on a 40³ grid)."""
+    and nothing outside the array, by shifted ORs (~10x faster on a 40³ grid)."""
     out = mask.copy()
     for axis in range(mask.ndim):
         lo, hi = [slice(None)] * mask.ndim, [slice(None)] * mask.ndim
