@@ -17,8 +17,11 @@ import numpy.typing as npt
 from graspfom.grasp import orthonormalize
 
 
-def depth_to_points(depth: npt.ArrayLike, K: npt.ArrayLike) -> np.ndarray:
-    """Back-projects z-depth [m] to (H, W, 3) camera-frame points; pixels with depth 0 give (0, 0, 0)."""
+def depth_to_points(depth: npt.ArrayLike, K: npt.ArrayLike, stride: int = 1) -> np.ndarray:
+    """Back-projects z-depth [m] to (H, W, 3) camera-frame points; pixels with depth 0 give (0, 0, 0).
+
+    ``stride`` > 1: only every ``stride``-th row and column, (⌈H/s⌉, ⌈W/s⌉, 3) — the same points as the full
+    image's ``[::stride, ::stride]``, without back-projecting the others."""
     depth = np.asarray(depth, dtype=np.float64)
     K = np.asarray(K, dtype=np.float64)
     if depth.ndim != 2:
@@ -26,10 +29,11 @@ def depth_to_points(depth: npt.ArrayLike, K: npt.ArrayLike) -> np.ndarray:
     if K.shape != (3, 3):
         raise ValueError(f"`intrinsics` must be (3, 3), got shape {K.shape}")
     h, w = depth.shape
-    out = np.empty((h, w, 3))
+    depth = depth[::stride, ::stride]
+    out = np.empty(depth.shape + (3,))
     # pixel column u along rows, row v down columns: broadcast, the same arithmetic per pixel as full grids
-    np.divide((np.arange(w, dtype=np.float64)[None, :] - K[0, 2]) * depth, K[0, 0], out=out[..., 0])
-    np.divide((np.arange(h, dtype=np.float64)[:, None] - K[1, 2]) * depth, K[1, 1], out=out[..., 1])
+    np.divide((np.arange(0, w, stride, dtype=np.float64)[None, :] - K[0, 2]) * depth, K[0, 0], out=out[..., 0])
+    np.divide((np.arange(0, h, stride, dtype=np.float64)[:, None] - K[1, 2]) * depth, K[1, 1], out=out[..., 1])
     out[..., 2] = depth
     return out
 
@@ -221,7 +225,7 @@ def object_clouds(
 
 def _strided_points(obs: Mapping[str, np.ndarray], stride: int) -> tuple[np.ndarray, np.ndarray]:
     """(H', W', 3) back-projected pixels on a pixel stride and (H', W') bool: which have a valid depth."""
-    xyz = depth_to_points(obs["depth"], obs["intrinsics"])[::stride, ::stride]
+    xyz = depth_to_points(obs["depth"], obs["intrinsics"], stride)
     d = np.asarray(obs["depth"])[::stride, ::stride]
     return xyz, np.isfinite(d) & (d > 0)
 

@@ -18,6 +18,8 @@ def test_back_projection_is_the_pinhole_model_bit_for_bit():
     d = depth.astype(np.float64)
     expected = np.stack([(u - K[0, 2]) * d / K[0, 0], (v - K[1, 2]) * d / K[1, 1], d], axis=-1)
     np.testing.assert_array_equal(depth_to_points(depth, K), expected)
+    for stride in (2, 3, 5):  # the strided pixels only: the same points
+        np.testing.assert_array_equal(depth_to_points(depth, K, stride), expected[::stride, ::stride])
 
 
 def _voxel_first_definition(points, voxel):

@@ -415,7 +415,7 @@ class GraspFoMPredictor:
                                                   clearance=-cfg.mesh_collision_tolerance)
                 return ok
 
-            # 32 per collision call: the same kept grasps as 8 (NMS of the accepted ones either way), fewer calls;
-            # grasp decoding 1.59 -> 1.33 s over 6 Clutter-v0 observations (one thread, a contended run)
-            return group[group.nms_indices(cfg.nms_translation, cfg.nms_rotation, accept=free, batch=32)]
+            # 64 per collision call: the same kept grasps as 8 or 32 (NMS of the accepted ones either way), fewer
+            # calls; the NMS 27 -> 23 ms per 5-object Clutter-v0 view against 32 (35 ms at 16; one thread, idle)
+            return group[group.nms_indices(cfg.nms_translation, cfg.nms_rotation, accept=free, batch=64)]
         return group.nms(cfg.nms_translation, cfg.nms_rotation)
