@@ -321,7 +321,8 @@ class Attempt:
         group, T_wc = _parse(grasp, T_world_cam)
         checked, invalid, clipped, T_tcp = tcp_target(group, T_wc)
         if invalid is not None:
-            return self.result(Verdict(Outcome.INVALID, f"rotation is not orthonormal within 1e-3 (error {invalid:.3g})"))
+            return self.result(Verdict(Outcome.INVALID,
+                                       f"rotation is not orthonormal within 1e-3 (error {invalid:.3g})"))
         unplanned = PreparedGrasp(float(checked.widths[0]), clipped, T_wc @ checked.poses[0], False,
                                   WaypointPlan(None, {}, False))
         self.timings["check"] = time.perf_counter() - t_start

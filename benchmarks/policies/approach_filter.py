@@ -43,7 +43,8 @@ The wrapper, in order:
    (at most ``plan_checks``): the attempt's own placement test and waypoint IK —
    :func:`sim.execute.attempts_can_start`, kinematics only (the IK model holds the robot and the table),
    the same solves with the same seeds the attempt would run, on the target it computes
-   (:func:`sim.execute.tcp_target`) — so the executed grasp never ends ``unreachable``. What step 1's reach model only estimates, this decides for the grasp that is sent.
+   (:func:`sim.execute.tcp_target`) — so the executed grasp never ends ``unreachable``. What step 1's reach
+   model only estimates, this decides for the grasp that is sent.
 6. **decline** (off by default): with ``min_score`` > 0 the filter returns no grasp when the one it would send
    scores below it — a policy that passes on a pile it does not trust, as the oracle passes on objects its labels
    hold no grasp for. The episode then ends (``policy proposed no grasp``), so a run with ``min_score`` is the

@@ -5,9 +5,9 @@
 
 For each policy: the same episodes with 1 and with 2 worker processes, wall time including worker
 start-up, and the ratio measured in the same run; the median policy time per observation on one worker, and
-over the episodes' first observations (``first obs``: the full scene, e.g. Clutter-v0's 5 objects); ``step share`` is the attempts' own physics, IK and
-rendering (``t_step``) over the workers' wall time (1.0 would mean resets, policy, metrics and start-up
-cost nothing). Warm caches first (SDFs, labels) so the first policy does not pay for them: ``--warmup``
+over the episodes' first observations (``first obs``: the full scene, e.g. Clutter-v0's 5 objects);
+``step share`` is the attempts' own physics, IK and rendering (``t_step``) over the workers' wall time (1.0
+would mean resets, policy, metrics and start-up cost nothing). Warm caches first (SDFs, labels) so the first policy does not pay for them: ``--warmup``
 runs one episode of each policy beforehand.
 
 ``--repeats N`` measures each pair N times, one worker and two alternated (so a drift of the machine falls on

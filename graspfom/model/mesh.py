@@ -210,17 +210,6 @@ def _taubin_loops():
         return v
 
     return adjacency, smooth
-    f = np.asarray(faces, dtype=np.int64)
-    i = np.concatenate([f[:, 0], f[:, 1], f[:, 2], f[:, 1], f[:, 2], f[:, 0]])
-    j = np.concatenate([f[:, 1], f[:, 2], f[:, 0], f[:, 0], f[:, 1], f[:, 2]])
-    adjacency = coo_matrix((np.ones(len(i)), (i, j)), shape=(len(v), len(v))).tocsr()
-    adjacency.data[:] = 1.0  # an edge shared by two faces counts once
-    degree = np.asarray(adjacency.sum(axis=1)).ravel()
-    inverse = np.where(degree > 0, 1.0 / np.maximum(degree, 1.0), 0.0)[:, None]
-    for _ in range(int(iterations)):
-        for step in (TAUBIN_LAMBDA, TAUBIN_MU):
-            v = v + step * (np.where(inverse > 0, adjacency @ v * inverse, v) - v)
-    return v
 
 
 def _mesh_from_volume(volume: np.ndarray, level: float, scale: float, shift: np.ndarray, R_cam_lat: np.ndarray,

@@ -3,7 +3,7 @@
 :func:`sample_channels_last` computes what :func:`graspfom.model.prior.sample_grid` computes with
 ``F.grid_sample`` (voxel centres at p̄ = −1 + (2i + 1)/G, ``align_corners=False``, the border value outside
 the cube), one point at a time over a (G, G, G, C) grid whose channels lie next to each other: on one CPU
-thread ~8× faster than ``grid_sample`` for the occupancy decoder's 32 channels (which reads the
+thread ~5× faster than ``grid_sample`` for the occupancy decoder's 32 channels (which reads the
 (C, G, G, G) layout channel by channel). Weights in float64, sums in float32 like ``grid_sample``'s; the two
 agree to float32 rounding (~1e-7 relative), not bit for bit. No gradient: training keeps ``sample_grid``.
 
