@@ -35,6 +35,17 @@ def volume_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return (vol[:, None] * tri.sum(axis=1) / 4.0).sum(axis=0) / vol.sum()
 
 
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V, 3) unit area-weighted normals of a mesh with outward winding (zero for a vertex in no face)."""
+    tri = vertices[faces]
+    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length: twice the area
+    # the faces' normals summed onto their corners in the order first corners, second, third (np.add.at's order
+    # corner by corner, so the same sums to the bit; bincount is ~3x faster)
+    corners, weights = np.asarray(faces).T.reshape(-1), np.tile(fn, (3, 1))
+    n = np.stack([np.bincount(corners, weights=weights[:, a], minlength=len(vertices)) for a in range(3)], axis=1)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+
+
 def surface_points(mesh: PredictedMesh) -> np.ndarray:
     """(V + F, 3) points on the mesh's surface (its frame, metres): the vertices and the face centroids.
 
@@ -46,3 +57,15 @@ def surface_points(mesh: PredictedMesh) -> np.ndarray:
     f = np.asarray(mesh.faces)
     # (a + b + c) / 3 corner by corner: the sum and division mean(axis=1) does, without the (F, 3, 3) gather
     return np.concatenate([v, (v[f[:, 0]] + v[f[:, 1]] + v[f[:, 2]]) / 3.0])
+
+
+def oriented_surface_points(mesh: PredictedMesh) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`surface_points` (the vertices, then the face centroids) and their unit outward normals (the vertices'
+    area-weighted normals, the faces' own)."""
+    if mesh.is_empty:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    f = np.asarray(mesh.faces)
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    fn = fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
+    return surface_points(mesh), np.concatenate([vertex_normals(v, f), fn])

@@ -28,12 +28,16 @@ class PolicyOutput:
     Attributes:
         grasps: ranked grasps in the observation's camera frame, best first (may be empty).
         meshes: mask label → predicted mesh (camera frame), if the policy reconstructs.
+        collision_meshes: mask label → the surface a hand must keep clear of (camera frame), where the policy
+            has one that differs from its mesh (e.g. a wider, uncertainty-aware level set); the approach
+            filter's completion-aware test takes it in place of that label's mesh. The metrics score ``meshes``.
         reasons: per-object notes on why an object got no grasps (label → reason).
         timings: seconds spent per stage inside the policy.
     """
 
     grasps: GraspGroup
     meshes: dict[int, PredictedMesh] = field(default_factory=dict)
+    collision_meshes: dict[int, PredictedMesh] = field(default_factory=dict)
     reasons: dict[int, str] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -150,6 +154,8 @@ class GraspFoMPolicy:
         t2 = time.perf_counter()
         reasons.update({c.label: p.reason for c, p in zip(clouds, preds) if p.reason})
         meshes = {c.label: p.mesh for c, p in zip(clouds, preds) if p.mesh is not None and not p.mesh.is_empty}
+        keepout = {c.label: p.collision_mesh for c, p in zip(clouds, preds)
+                   if c.label in meshes and p.collision_mesh is not None and not p.collision_mesh.is_empty}
         grasps = GraspGroup.concatenate([p.grasps for p in preds]).sorted()
         if cfg.max_grasps is not None:
             grasps = grasps[: cfg.max_grasps]
@@ -161,4 +167,4 @@ class GraspFoMPolicy:
             timings["model_encode"] = stages.get("encode_and_denoise_batch", 0.0)
             timings["model_mesh"] = stages.get("mesh_batch", 0.0)
             timings["model_grasps"] = float(sum(p.timings.get("decode", 0.0) for p in preds))
-        return PolicyOutput(grasps, meshes=meshes, reasons=reasons, timings=timings)
+        return PolicyOutput(grasps, meshes=meshes, collision_meshes=keepout, reasons=reasons, timings=timings)

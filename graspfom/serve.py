@@ -16,7 +16,8 @@ module of this project — so this one file may also be copied next to the model
 (OpenCV, metres), best first — a graspnetAPI ``GraspGroup`` (``.grasp_group_array``) or an object with an
 ``.array`` of rows also works. It may return ``(rows, meshes)`` or ``{"rows": rows, "meshes": meshes}``
 with ``meshes`` = mask label → ``(vertices (V, 3) [m, camera frame], faces (F, 3))`` so reconstruction
-metrics score them. An object with that ``__call__`` may define ``reset(seed: int)``, called at the start
+metrics score them; the dict form may also hold ``"collision_meshes"`` (same form): surfaces the hand must keep
+clear of where they differ from the meshes (the approach filter tests them instead of that label's mesh). An object with that ``__call__`` may define ``reset(seed: int)``, called at the start
 of every episode with that episode's policy seed. ``obs`` holds the env's own keys: ``rgb`` (H, W, 3)
 uint8, ``depth`` (H, W) float32 [m], ``mask`` (H, W) int32 (0 = background, k = object slot k − 1),
 ``intrinsics`` (3, 3), ``T_world_cam`` (4, 4); extra cameras as ``obs["views"][name]``. The arrays are
@@ -39,7 +40,8 @@ Protocol, version :data:`PROTOCOL_VERSION` (ZeroMQ REQ in the benchmark, REP her
   episode's policy stream (``graspfom.seeding.EpisodeStreams(seed, episode).int_seed("policy")``).
 * ``{"op": "act", "client", "episode", "attempt", "arrays": [...]}`` + observation frames →
   ``{"op": "rows", "episode", "attempt", "seconds", "arrays": [...]}`` + frames ``rows`` (N, 17) and, per
-  mesh, ``mesh/<label>/vertices`` and ``mesh/<label>/faces``; ``seconds`` is the time spent in ``policy``.
+  mesh, ``mesh/<label>/vertices`` and ``mesh/<label>/faces`` (collision meshes as ``collision_mesh/<label>/...``);
+  ``seconds`` is the time spent in ``policy``.
 * Any request may be answered ``{"op": "error", "error": "Type: message", "traceback": "..."}``: the
   policy raised (the traceback is the model side's), or the request was malformed or out of order
   (an ``act`` without a ``reset`` of that client, e.g. after the server was restarted mid-episode).
@@ -154,8 +156,9 @@ def error_reply(exc: BaseException) -> list[Any]:
 def _rows_and_meshes(result: Any) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The policy's return value as (rows, mesh arrays); see the module docstring for the forms accepted."""
     meshes: Any = {}
+    keepout: Any = {}
     if isinstance(result, Mapping):
-        result, meshes = result.get("rows"), result.get("meshes") or {}
+        result, meshes, keepout = result.get("rows"), result.get("meshes") or {}, result.get("collision_meshes") or {}
     elif isinstance(result, tuple) and len(result) == 2:
         result, meshes = result
     for attr in ("grasp_group_array", "array"):  # graspnetAPI / graspfom GraspGroup
@@ -167,10 +170,11 @@ def _rows_and_meshes(result: Any) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     if rows.size == 0:  # [] or an empty GraspGroup: no grasp
         rows = rows.reshape(0, ROW_SIZE)
     mesh_arrays = {}
-    for label, mesh in dict(meshes).items():
-        vertices, faces = (mesh.vertices, mesh.faces) if hasattr(mesh, "vertices") else mesh
-        mesh_arrays[f"mesh/{int(label)}/vertices"] = np.asarray(vertices)
-        mesh_arrays[f"mesh/{int(label)}/faces"] = np.asarray(faces)
+    for prefix, group in (("mesh", meshes), ("collision_mesh", keepout)):
+        for label, mesh in dict(group).items():
+            vertices, faces = (mesh.vertices, mesh.faces) if hasattr(mesh, "vertices") else mesh
+            mesh_arrays[f"{prefix}/{int(label)}/vertices"] = np.asarray(vertices)
+            mesh_arrays[f"{prefix}/{int(label)}/faces"] = np.asarray(faces)
     return rows, mesh_arrays
 
 

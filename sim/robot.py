@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from graspfom.grasp import DEFAULT_GRIPPER, WRIST_LENGTH, WRIST_RADIUS, GripperGeometry
+from graspfom.grasp.gripper import PAD_FRICTION
 
 ROBOT_BIT = 1
 
@@ -123,7 +124,7 @@ def add_hand(spec: mujoco.MjSpec, parent: mujoco.MjsBody, pos: list[float], quat
         _robot_geom(f, f"{prefix}{name}_pad", pad, type=mujoco.mjtGeom.mjGEOM_BOX,
                     size=[g.finger_thickness / 2, g.finger_height / 2, g.finger_length / 2],
                     pos=[sign * g.finger_thickness / 2, 0, z_mid], mass=0.05, condim=4, priority=1,
-                    friction=[1.0, 0.01, 1e-4], solref=[0.005, 1.0], solimp=[0.95, 0.99, 0.001, 0.5, 2.0])
+                    friction=[PAD_FRICTION, 0.01, 1e-4], solref=[0.005, 1.0], solimp=[0.95, 0.99, 0.001, 0.5, 2.0])
     eq = spec.add_equality(name=f"{prefix}finger_coupling", type=mujoco.mjtEq.mjEQ_JOINT,
                            name1=f"{prefix}{FINGER_JOINTS[0]}", name2=f"{prefix}{FINGER_JOINTS[1]}")
     eq.data[:5] = [0.0, 1.0, 0.0, 0.0, 0.0]

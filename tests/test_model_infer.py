@@ -209,6 +209,31 @@ def test_coarse_to_fine_meshes_match_the_dense_grid():
     assert empty[0].is_empty
 
 
+def test_meshes_at_several_levels_come_from_one_field_and_match_each_level_alone():
+    from graspfom.model.mesh import extract_mesh, extract_mesh_levels, extract_meshes
+
+    radii = torch.tensor([0.5, 0.3])
+
+    def logits(q, rows):
+        return 8.0 * (radii[rows, None] - q.norm(dim=-1))
+
+    shifts, R, scales = [np.zeros(3), np.array([0.1, 0.0, 0.5])], [np.eye(3), np.eye(3)], [0.2, 0.1]
+    at0, wider = extract_mesh_levels(logits, scales, shifts, R, (0.0, -1.0), resolution=32, coarse=3, margin=2.0)
+    for i in range(2):
+        alone = extract_meshes(logits, scales, shifts, R, resolution=32, coarse=3, margin=2.0)[i]
+        np.testing.assert_array_equal(at0[i].faces, alone.faces)
+        np.testing.assert_allclose(at0[i].vertices, alone.vertices, atol=1e-12)
+        dense = extract_mesh(lambda q, i=i: logits(q, slice(i, i + 1)), scales[i], shifts[i], R[i], 32, level=-1.0)
+        np.testing.assert_array_equal(wider[i].faces, dense.faces)
+        np.testing.assert_allclose(wider[i].vertices, dense.vertices, atol=1e-9)
+        # logit -1 is the ball of radius r + 1/8 (in cube units, half a scale each): the wider mesh encloses the mesh
+        r0 = np.linalg.norm(at0[i].vertices - shifts[i], axis=1) / (scales[i] / 2)
+        r1 = np.linalg.norm(wider[i].vertices - shifts[i], axis=1) / (scales[i] / 2)
+        assert abs(r0.mean() - float(radii[i])) < 0.01 and abs(r1.mean() - float(radii[i]) - 0.125) < 0.01
+    with pytest.raises(ValueError, match="margin"):
+        extract_mesh_levels(logits, scales, shifts, R, (0.0, -2.5), resolution=32, coarse=3, margin=2.0)
+
+
 def test_a_grown_field_is_meshed_back_to_the_object():
     from graspfom.model.mesh import extract_meshes, vertex_normals
 
@@ -333,6 +358,15 @@ def test_the_fit_margin_is_an_inference_setting_that_names_its_bounds():
     with pytest.raises(ConfigError, match=r"fit_margin must be None or a number in \[0, max_opening / 2 = 0\.05\), "
                                           r"got 0\.06"):
         dataclasses.replace(CFG, fit_margin=0.06)
+
+
+def test_the_collision_level_is_an_inference_setting_that_names_its_bounds():
+    model = predictor().model
+    assert GraspFoMPredictor(model, overrides={"mesh_collision_level": -1.0}).config.mesh_collision_level == -1.0
+    for bad in (0.5, -2.0, True, "low"):
+        with pytest.raises(ConfigError, match=r"mesh_collision_level must be a logit in \(-mesh_refine_margin = -2, "
+                                              r"0\], got"):
+            dataclasses.replace(CFG, mesh_collision_level=bad)
 
 
 def _mesh_pieces():

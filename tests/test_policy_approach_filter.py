@@ -16,6 +16,7 @@ from benchmarks.policies.approach_filter import (ApproachFilter, ApproachFilterC
 from graspfom.errors import ConfigError
 from graspfom.grasp import GraspGroup, invert_transform, look_rotation
 from graspfom.grasp.approach_check import Obstacles, approach_collides, off_table
+from graspfom.grasp.gripper import PAD_FRICTION
 from graspfom.grasp.reach import PANDA_REACH
 from graspfom.meshes import PredictedMesh
 from graspfom.observation import camera_pose, labelled_scene_points, voxel_first
@@ -38,14 +39,15 @@ AS_PROPOSED = ApproachFilterConfig(widen=0.0, plan_checks=0)
 class Fixed:
     name = "fixed"
 
-    def __init__(self, grasps: GraspGroup, meshes=None) -> None:
-        self.grasps, self.meshes = grasps, meshes or {}
+    def __init__(self, grasps: GraspGroup, meshes=None, collision_meshes=None) -> None:
+        self.grasps, self.meshes, self.collision_meshes = grasps, meshes or {}, collision_meshes or {}
 
     def reset(self, rng) -> None:
         pass
 
     def __call__(self, obs) -> PolicyOutput:
-        return PolicyOutput(self.grasps, meshes=self.meshes, reasons={1: "note"}, timings={"inner": 0.1})
+        return PolicyOutput(self.grasps, meshes=self.meshes, collision_meshes=self.collision_meshes,
+                            reasons={1: "note"}, timings={"inner": 0.1})
 
 
 @pytest.fixture(scope="module")
@@ -160,6 +162,13 @@ def test_predicted_meshes_catch_a_hand_through_the_hidden_back_of_a_box(cracker_
     assert len(completed.grasps) == 0 and "1 collide with the predicted meshes" in completed.reasons[0]
     off = ApproachFilter(Fixed(grasps, meshes={1: box}), ApproachFilterConfig(meshes=False), FLOATING)(obs)
     assert len(off.grasps) == 1
+    # a completion that stops short of the back (the box scaled by half about its centre) lets the hand through;
+    # the policy's collision surface for that label (the whole box: its uncertain hidden side) is tested instead
+    centre = box.vertices.mean(0)
+    short = PredictedMesh(centre + 0.5 * (box.vertices - centre), box.faces)
+    assert len(ApproachFilter(Fixed(grasps, meshes={1: short}), sim_config=FLOATING)(obs).grasps) == 1
+    wider = ApproachFilter(Fixed(grasps, meshes={1: short}, collision_meshes={1: box}), sim_config=FLOATING)(obs)
+    assert len(wider.grasps) == 0 and "1 collide with the predicted meshes" in wider.reasons[0]
 
 
 def test_clearance_drops_fingertips_that_would_land_just_above_a_surface(cracker_box):
@@ -478,3 +487,38 @@ def test_lever_scale_ranks_an_off_centre_grasp_below_one_through_the_centre_of_m
     np.testing.assert_allclose(plain.array, grasps.array[::-1])  # off: the policy's scores decide
     no_mesh, _ = flt.rank(grasps, T_wc, {})
     np.testing.assert_allclose(no_mesh.array, grasps.array[::-1])  # no mesh: scores unchanged
+
+
+def test_a_grasp_whose_pads_would_close_on_a_sloping_surface_is_dropped_for_want_of_friction(scene):
+    import trimesh
+
+    obs, c, top = scene
+    T_cw = invert_transform(camera_pose(obs))
+    base = np.array([c[0] + 0.25, c[1], 0.0])  # a predicted low cone on the free table beside the object: its flank's
+    # normal is atan(5 / 3) = 59° from the horizontal closing axis, so the pads need μ = 5 / 3 there
+
+    def dense(mesh):  # as dense as a decoded mesh: 3 mm edges
+        return trimesh.Trimesh(*trimesh.remesh.subdivide_to_size(mesh.vertices, mesh.faces, max_edge=0.003))
+
+    cone = dense(trimesh.creation.cone(0.05, 0.03, sections=64))
+    cone_cam = PredictedMesh((cone.vertices + base) @ T_cw[:3, :3].T + T_cw[:3, 3], np.asarray(cone.faces))
+    flat = dense(trimesh.creation.box((0.04, 0.04, 0.06)))  # ... and a box with faces square to the closing axis
+    box_base = np.array([c[0] + 0.25, c[1] + 0.2, 0.03])
+    box_cam = PredictedMesh((flat.vertices + box_base) @ T_cw[:3, :3].T + T_cw[:3, 3], np.asarray(flat.faces))
+    on_cone = (R_DOWN, base + [0.0, 0.0, 0.03], 0.02)
+    on_box = (R_DOWN, box_base + [0.0, 0.0, 0.01], 0.04)
+    grasps = _rows(obs, [on_cone, on_box])
+    ids = np.array([0, 1])
+    grasps = GraspGroup(np.column_stack([grasps.array[:, :16], ids]))
+    meshes = {1: cone_cam, 2: box_cam}
+    config = dataclasses.replace(AS_PROPOSED, meshes=False, contact_mu=PAD_FRICTION)  # the contact test alone
+    assert ApproachFilterConfig().contact_mu is None  # (off by default)
+    out = ApproachFilter(Fixed(grasps, meshes=meshes), config, FLOATING)(obs)
+    np.testing.assert_allclose(out.grasps.array, grasps.array[1:])  # the flank needs μ ≈ 1.7 > the pads' 1
+    assert ApproachFilter(Fixed(grasps, meshes=meshes), dataclasses.replace(config, contact_mu=2.0), FLOATING
+                          )(obs).grasps.array.shape == (2, 17)
+    none = ApproachFilter(Fixed(grasps[:1], meshes=meshes), config, FLOATING)(obs)
+    assert len(none.grasps) == 0 and "1 need more friction than the pads have" in none.reasons[0]
+    kept = ApproachFilter(Fixed(grasps, meshes=meshes), dataclasses.replace(config, contact_drop=False), FLOATING)(obs)
+    np.testing.assert_allclose(kept.grasps.array[:, 1:], grasps.array[::-1, 1:])  # the cone's grasp goes last
+    assert kept.grasps.scores[1] < kept.grasps.scores[0]

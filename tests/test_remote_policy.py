@@ -204,6 +204,12 @@ def test_observation_and_seed_travel_as_arrays_and_rows_come_back(served):
     np.testing.assert_array_equal(policy.seen["rgb"], OBS["rgb"])
     policy.reply = lambda obs: np.zeros((0, 17), np.float32)  # no grasp is a valid answer
     assert len(remote(OBS).grasps) == 0
+    tri = (np.eye(3), np.array([[0, 1, 2]]))
+    wide = (2.0 * np.eye(3), np.array([[0, 1, 2]]))
+    policy.reply = lambda obs: {"rows": _rows(), "meshes": {1: tri, 2: tri}, "collision_meshes": {1: wide}}
+    out = remote(OBS)
+    assert sorted(out.meshes) == [1, 2] and sorted(out.collision_meshes) == [1]
+    np.testing.assert_array_equal(out.collision_meshes[1].vertices, 2.0 * np.eye(3))
     remote.close()
 
 
@@ -231,6 +237,8 @@ def _negative_width(obs):
     (_negative_width, r"rows\[0\] has width -0.01 m; allowed \[0.0, 1.0\] m"),
     (_bad_rotation, r"rows\[1\] has a rotation .* from SO\(3\)"),
     (lambda obs: (_rows(), {1: (np.zeros((3, 3)), np.array([[0, 1, 5]]))}), r"mesh 1: faces must be"),
+    (lambda obs: {"rows": _rows(), "collision_meshes": {2: (np.full((3, 3), np.nan), np.array([[0, 1, 2]]))}},
+     r"collision mesh 2: vertices must be a finite"),
 ])
 def test_malformed_reply_is_rejected_naming_the_field(served, reply, message):
     policy, server = served

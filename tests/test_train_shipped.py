@@ -100,3 +100,40 @@ def test_completion_aware_nms_cuts_graspnet_collisions_on_held_out_views(complet
     # graspnetAPI's box hand against the true meshes of every object: the hidden geometry the model completed
     collisions = {on: sum(c for o, _, c in rows if o == on) for on in (True, False)}
     assert collisions[True] < collisions[False], collisions
+
+
+def _volume(mesh) -> float:
+    tri = mesh.vertices[mesh.faces]
+    return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
+
+
+def test_a_lower_collision_level_keeps_the_meshes_and_keeps_hands_clear_of_the_wider_surface():
+    import gymnasium
+
+    import graspfom  # noqa: F401
+    from graspfom.grasp.approach_check import approach_collides
+    from graspfom.model.infer import completed_obstacles, decoded_surface
+    from graspfom.seeding import EpisodeStreams
+
+    env = gymnasium.make("GraspFoM-Clutter-v0", object_set="ycb:seen", num_objects=5, width=320, height=240,
+                         robot="floating")
+    obs, _ = env.reset(seed=HELD_OUT_SEED, options={"episode": VIEWS[0]})
+    env.close()
+    outs = {}
+    for level in (0.0, -1.0):
+        policy = GraspFoMPolicy(GraspFoMPolicyConfig(checkpoint=str(SHIPPED_CHECKPOINT),
+                                                     model={"mesh_collision_level": level}))
+        policy.reset(EpisodeStreams(HELD_OUT_SEED, VIEWS[0]).policy)
+        outs[level] = policy(obs)
+    plain, wide = outs[0.0], outs[-1.0]
+    assert plain.collision_meshes == {} and len(wide.meshes) >= 3 and set(wide.collision_meshes) == set(wide.meshes)
+    for label, mesh in wide.meshes.items():  # the metrics' meshes are the same; the hand's surface lies around them
+        np.testing.assert_array_equal(mesh.vertices, plain.meshes[label].vertices)
+        assert _volume(wide.collision_meshes[label]) > 1.05 * _volume(mesh) > 0
+    cfg = policy.predictor.config
+    obstacles = completed_obstacles([decoded_surface(m, cfg.voxel_size) for m in wide.collision_meshes.values()])
+    hit = approach_collides(obstacles, wide.grasps, cfg.hand_open_margin, cfg.hand_pregrasp,
+                            min_points=cfg.mesh_collision_points, clearance=-cfg.mesh_collision_tolerance)
+    assert len(wide.grasps) > 0 and not hit.any()
+    assert approach_collides(obstacles, plain.grasps, cfg.hand_open_margin, cfg.hand_pregrasp,
+                             min_points=cfg.mesh_collision_points, clearance=-cfg.mesh_collision_tolerance).any()

@@ -22,7 +22,8 @@ The wrapper, in order:
 3. **scene**: best first, in batches, until ``max_grasps`` survive or ``candidates`` were tested: the
    swept hand (grown by ``clearance``) against the observed point cloud of the whole scene (every valid depth pixel,
    voxel-downsampled, the table band left to step 2) and — completion-aware — against surface points of every mesh the policy
-   predicted (``PolicyOutput.meshes``, camera frame: the hidden backs and sides the camera cannot see),
+   predicted (``PolicyOutput.meshes``, camera frame: the hidden backs and sides the camera cannot see; a label's
+   ``PolicyOutput.collision_meshes`` entry in place of its mesh where the policy gives one),
    with :func:`graspfom.grasp.approach_check.approach_collides`. Mesh points count only inside the hand
    shrunk by ``mesh_tolerance`` (a reconstruction a few millimetres too fat must not veto a tight grasp).
 
@@ -37,6 +38,12 @@ The wrapper, in order:
    B carries A when ``carry_fraction`` or more of A's observed points lie, seen from above (world xy),
    inside the convex hull of B's (:func:`carriers`) — fruit in a bowl, a can in a cup, a screwdriver on a
    box. Lifting B would lift A with it (a ``multiple`` lift, a failure); A comes out first.
+   With ``contact_mu`` (off by default) each surviving grasp's first contacts on its target's predicted mesh
+   (``PolicyOutput.meshes``: vertices and face centroids with their normals) must need no more friction than that
+   (:func:`graspfom.grasp.contacts.contact_friction`; the pads have :data:`graspfom.grasp.gripper.PAD_FRICTION`): a
+   pad that closes on a surface sloping away from it — the dome of an upturned bowl, a chamfered edge — squeezes the
+   object out of the hand as it lifts (``slipped``) or slides off before it holds (``empty``). Grasps on objects
+   without a mesh, or with too few mesh points between the fingers for an estimate, pass.
 4. **repeats**: a grasp like one sent before, on a scene that has not changed around it (that attempt lifted
    and moved nothing), goes last (:mod:`benchmarks.policies.repeats`).
 5. **start**: the grasps are taken best first and each one the arm cannot start is dropped, until one can
@@ -75,10 +82,12 @@ from graspfom.errors import ConfigError
 from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup
 from graspfom.grasp.approach_check import (Obstacles, approach_below_plane, approach_collides, closing_box,
                                            off_table)
+from graspfom.grasp.contacts import contact_friction
+from graspfom.grasp.gripper import PAD_FRICTION
 from graspfom.grasp.lever import gravity_lever
 from graspfom.grasp.reach import PANDA_REACH, ReachModel
 from graspfom.grasp.transforms import transform_points
-from graspfom.meshes import PredictedMesh, surface_points, volume_centroid
+from graspfom.meshes import PredictedMesh, oriented_surface_points, surface_points, volume_centroid
 from graspfom.observation import camera_pose, labelled_scene_points, mask_labels, voxel_first
 from graspfom.policy import Policy, PolicyOutput
 from graspfom.validation import check_int, check_number
@@ -96,6 +105,8 @@ DEEPEN_STEP = 0.01
 WIDEN_STEP = 0.005
 #: What :meth:`ApproachFilter.blocked` counts, in the order the no-grasp reason lists them.
 BLOCK_REASONS = ("collide with the observed scene", "collide with the predicted meshes", "would close on two objects")
+#: How the contact test's drops are counted in the no-grasp reason.
+SLIDING = "need more friction than the pads have"
 #: How step 5's drops are counted in the no-grasp reason.
 CANNOT_START = "the arm cannot start"
 
@@ -165,6 +176,15 @@ class ApproachFilterConfig:
         centre of mass of the object's predicted mesh; None: off. 3 cm, 200 paired Clutter-v0 episodes (wave-4
         GraspFoM): `slipped` 38 → 31, first grasps 4 vs 0, cleared −0.9 points [−3.2, +1.3]; 1.5 cm: first grasps
         5 vs 0, cleared −0.7 [−3.2, +1.8]; off by default.
+    contact_mu: step 3's contact test: grasps whose first contacts on their target's predicted mesh need more
+        friction than this are dropped (None: off). At the pads' μ = 1, 200 paired Clutter-v0 episodes (seed 0,
+        GraspFoM): `slipped` 25 → 16, GSR 88.6 → 89.6 %, but DR 89.7 → 88.2 % (cleared −1.5 points [−3.1,
+        −0.2]): it passes on the upturned bowl (attempts 59 → 47) and on good grasps of thin objects too (the
+        scissors' rounded mesh edges: 32 → 28 lifted). At the oracle's declutter rate (`graspfom-bench decline
+        --at-declutter-of`) GSR 91.7 % against 92.3 % without: the trade a score floor (``min_score``) makes, not
+        a better one — the model's scores already rank these grasps last. Off by default.
+    contact_drop: drop those grasps (True) or move them behind the others, order and every grasp kept (False;
+        with ``mesh_collision_level=-1``: GSR 88.5 %, cleared −0.7 points [−2.8, +1.2] — no change).
     min_score: step 6, no grasp is sent when the one that would be scores below this (in the policy's own score
         units, after step 1's re-ranking); 0: never declines. Trades attempts on hard leftovers for grasp
         success: see :mod:`benchmarks.analysis.decline`.
@@ -192,6 +212,8 @@ class ApproachFilterConfig:
     carriers_last: bool = False
     carry_fraction: float = 0.5
     lever_scale: float | None = None
+    contact_mu: float | None = None
+    contact_drop: bool = True
     min_score: float = 0.0
 
     def __post_init__(self) -> None:
@@ -211,10 +233,12 @@ class ApproachFilterConfig:
         check_number("ApproachFilterConfig", "mesh_tolerance", self.mesh_tolerance, 0.0, 0.004, low_inclusive=True,
                      high_inclusive=True)
         check_number("ApproachFilterConfig", "carry_fraction", self.carry_fraction, 0.0, 1.0, high_inclusive=True)
+        if self.contact_mu is not None:
+            check_number("ApproachFilterConfig", "contact_mu", self.contact_mu, 0.0, 100.0)
         if self.lever_scale is not None:
             check_number("ApproachFilterConfig", "lever_scale", self.lever_scale, 0.0, 1.0, high_inclusive=True)
         check_number("ApproachFilterConfig", "min_score", self.min_score, 0.0, None, low_inclusive=True)
-        for name in ("meshes", "single_object", "carriers_last"):
+        for name in ("meshes", "single_object", "carriers_last", "contact_drop"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"ApproachFilterConfig.{name} must be a bool, got {getattr(self, name)!r}")
         RepeatConfig(distance=self.repeat_distance, angle_deg=self.repeat_angle_deg)  # validates both
@@ -402,7 +426,8 @@ class ApproachFilter:
             objects = object_obstacles(cloud, labels, cfg.voxel) if cfg.single_object or cfg.carriers_last else []
             cloud = cloud[voxel_first(cloud, cfg.voxel)]
             cloud = cloud[off_table(cloud, T_world_cam)]  # the table is tested exactly (rank)
-            meshes = [surface_points(m) for m in out.meshes.values()] if cfg.meshes else []
+            meshes = [surface_points(out.collision_meshes.get(label, m)) for label, m in out.meshes.items()
+                      ] if cfg.meshes else []
             mesh_points = np.concatenate(meshes) if meshes else np.zeros((0, 3))
             mesh_points = mesh_points[voxel_first(mesh_points, cfg.voxel)]
             cloud, mesh_points = Obstacles(cloud), Obstacles(mesh_points)
@@ -414,6 +439,13 @@ class ApproachFilter:
                 survivors = self.deepened(survivors, T_world_cam, cloud, mesh_points, objects)
             if cfg.widen > 0:
                 survivors = self.widened(survivors, T_world_cam, cloud, mesh_points, objects)
+            if cfg.contact_mu is not None and out.meshes:
+                sliding = needs_friction(survivors, out.meshes, self.open_margin) > cfg.contact_mu
+                if cfg.contact_drop:
+                    dropped[SLIDING] = int(sliding.sum())
+                    survivors = survivors[~sliding]
+                else:
+                    survivors = demoted(survivors, sliding)
             if cfg.carriers_last:
                 survivors = carriers_last(survivors, objects, T_world_cam, self.open_margin, cfg.carry_fraction)
             grasps, _ = self.repeats.reorder(obs, survivors)
@@ -434,6 +466,24 @@ def _no_grasp(out: PolicyOutput, t0: float, reason: str) -> PolicyOutput:
     """``out`` without grasps, ``reason`` as its ``reasons[0]`` and the filter's time since ``t0``."""
     timings = dict(out.timings, approach_filter=time.perf_counter() - t0)
     return replace(out, grasps=GraspGroup(), reasons={**out.reasons, 0: reason}, timings=timings)
+
+
+def needs_friction(grasps: GraspGroup, meshes: Mapping[int, PredictedMesh], open_margin: float) -> np.ndarray:
+    """(N,) the friction coefficient each grasp's first contacts on its target's mesh need (the larger of the two
+    pads', :func:`graspfom.grasp.contacts.contact_friction` on the mesh's vertices and face centroids with their
+    normals; meshes by mask label = object id + 1, the grasps' frame); 0 where the target has no mesh or too few
+    mesh points between the fingers."""
+    need = np.zeros(len(grasps))
+    ids = grasps.object_ids.astype(np.int64)
+    for oid in np.unique(ids):
+        mesh = meshes.get(int(oid) + 1)
+        if mesh is None or mesh.is_empty:
+            continue
+        rows = np.nonzero(ids == oid)[0]
+        points, normals = oriented_surface_points(mesh)
+        mu = contact_friction(grasps[rows], points, normals, open_margin)
+        need[rows] = np.nan_to_num(mu, nan=0.0).max(axis=1)
+    return need
 
 
 def mesh_levers(grasps: GraspGroup, meshes: Mapping[int, PredictedMesh], T_world_cam: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ as such rather than the worker being killed.
 Every reply is validated before the env sees it: rows (N, 17), numeric and finite, width, height and
 depth in the action space's ranges, translations within it, rotations within
 :data:`SANE_ROTATION_TOL` of SO(3) (rows between the env's 1e-3 and that are executed, as ``invalid``);
-meshes as (V, 3) finite vertices and (F, 3) in-range faces. The first offence is named:
+meshes (and collision meshes) as (V, 3) finite vertices and (F, 3) in-range faces. The first offence is named:
 ``remote policy reply: rows[2] has a NaN in width``.
 """
 
@@ -125,15 +125,16 @@ def check_rows(rows: np.ndarray) -> np.ndarray:
     return rows
 
 
-def check_meshes(arrays: Mapping[str, np.ndarray]) -> dict[int, PredictedMesh]:
-    """``mesh/<label>/vertices`` + ``mesh/<label>/faces`` arrays → label → :class:`PredictedMesh`."""
-    labels = sorted({name.split("/")[1] for name in arrays if name.startswith("mesh/")})
+def check_meshes(arrays: Mapping[str, np.ndarray], prefix: str = "mesh") -> dict[int, PredictedMesh]:
+    """``<prefix>/<label>/vertices`` + ``<prefix>/<label>/faces`` arrays → label → :class:`PredictedMesh`
+    (``prefix``: ``mesh``, or ``collision_mesh`` for the surfaces the hand must keep clear of)."""
+    labels = sorted({name.split("/")[1] for name in arrays if name.startswith(prefix + "/")})
     meshes = {}
     for text in labels:
-        where = f"remote policy reply: mesh {text}"
+        where = f"remote policy reply: {prefix.replace('_', ' ')} {text}"
         if not text.isdigit() or int(text) < 1:
             raise ValueError(f"{where}: labels must be mask labels >= 1")
-        v, f = arrays.get(f"mesh/{text}/vertices"), arrays.get(f"mesh/{text}/faces")
+        v, f = arrays.get(f"{prefix}/{text}/vertices"), arrays.get(f"{prefix}/{text}/faces")
         if v is None or f is None:
             raise ValueError(f"{where}: needs both vertices and faces")
         if v.ndim != 2 or v.shape[1] != 3 or v.dtype.kind != "f" or not np.isfinite(v).all():
@@ -272,11 +273,12 @@ class RemotePolicy:
                 raise ValueError(f"remote policy reply: answers episode {reply.get('episode')} attempt "
                                  f"{reply.get('attempt')}")
             rows, meshes = check_rows(arrays["rows"]), check_meshes(arrays)
+            keepout = check_meshes(arrays, "collision_mesh")
         except ValueError as e:
             raise self._fail(str(e), what) from None
         self._attempt += 1
         model_s = float(reply.get("seconds", 0.0))
-        return PolicyOutput(GraspGroup(rows), meshes=meshes,
+        return PolicyOutput(GraspGroup(rows), meshes=meshes, collision_meshes=keepout,
                             timings={"remote_model": model_s, "remote_overhead": max(rtt - model_s, 0.0)})
 
     def close(self) -> None:

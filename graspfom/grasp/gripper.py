@@ -56,3 +56,7 @@ DEFAULT_GRIPPER = GripperGeometry()
 #: The wrist cylinder between the arm's flange and the palm: radius and length along the approach [m]
 #: (the simulator builds it; :func:`graspfom.grasp.approach_check.approach_collides` tests it).
 WRIST_RADIUS, WRIST_LENGTH = 0.035, 0.05
+#: Sliding friction coefficient of the finger pads (the simulator builds them with it, at a contact priority that
+#: makes it the coefficient of every pad contact): a contact whose normal lies farther than atan(PAD_FRICTION)
+#: from the closing axis cannot be held by squeezing (:mod:`graspfom.grasp.contacts`).
+PAD_FRICTION = 1.0

@@ -142,6 +142,17 @@ class ModelConfig:
         mesh_collision_tolerance: the hand is shrunk by this much [m] on each side for mesh points (a completion a
             few millimetres too fat must not veto a tight grasp; the approach filter's ``mesh_tolerance``).
         mesh_collision_points: mesh surface points inside the shrunk hand that make a grasp collide.
+        mesh_collision_level: the occupancy logit whose level set the completion-aware hand tests use (pose NMS,
+            and the approach filter through ``PolicyOutput.collision_meshes``): 0 tests the decoded mesh itself; a
+            negative level tests a wider surface, around all the space the model gives a probability of at least
+            σ(level) of being inside — where a hidden side is uncertain (the far side of an upturned bowl sits at
+            logits −0.4 to −0.9 where the fingers hit it) the hand keeps out of it. Cut and shrunk as the mesh;
+            the meshes the metrics score stay at level 0. Must lie in (−``mesh_refine_margin``, 0]. −1 on 200
+            paired Clutter-v0 episodes (seed 0): approach collisions 34 → 17 (the bowl's 16 → 3), but `slipped`
+            25 → 42 (the grasps taken instead on the upturned bowl's dome), GSR 88.6 → 88.7 %, cleared −0.6 points
+            [−2.4, +1.1], +0.03 s per 5-object view (a second level set); with the approach filter's
+            ``contact_mu=1`` too: GSR 90.9 %, DR 87.3 % (cleared −2.3 [−4.5, −0.2]), 92.2 % at the oracle's
+            declutter rate against 92.3 % without — fewer collisions, no more lifts. 0 by default.
     """
 
     latent_channels: int = 8
@@ -210,6 +221,7 @@ class ModelConfig:
     mesh_collision: bool = True
     mesh_collision_tolerance: float = 0.002
     mesh_collision_points: int = 1
+    mesh_collision_level: float = 0.0
 
     def __post_init__(self) -> None:
         for name, allowed in (("prior", PRIOR_KINDS), ("width_mode", WIDTH_MODES), ("view_term", VIEW_TERMS),
@@ -257,6 +269,10 @@ class ModelConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value) >= 0.0:
                 raise ConfigError(f"ModelConfig.{name} must be a length >= 0, got {value!r}")
+        if (isinstance(self.mesh_collision_level, bool) or not isinstance(self.mesh_collision_level, (int, float))
+                or not -float(self.mesh_refine_margin) < float(self.mesh_collision_level) <= 0.0):
+            raise ConfigError(f"ModelConfig.mesh_collision_level must be a logit in (-mesh_refine_margin = "
+                              f"{-float(self.mesh_refine_margin):g}, 0], got {self.mesh_collision_level!r}")
         if isinstance(self.mesh_smooth, bool) or not isinstance(self.mesh_smooth, int) or self.mesh_smooth < 0:
             raise ConfigError(f"ModelConfig.mesh_smooth must be an integer >= 0 (Taubin iterations), "
                               f"got {self.mesh_smooth!r}")
@@ -304,7 +320,8 @@ INFERENCE_FIELDS = ("t_init", "num_refine", "num_seeds", "seed_budget", "updater
                     "collision_filter", "collision_points", "nms_translation", "nms_rotation", "mesh_resolution",
                     "mesh_coarse", "mesh_refine_margin", "mesh_smooth", "mesh_table_cut", "mesh_free_space",
                     "mesh_free_margin", "width_mode", "view_term", "collision_hand", "hand_open_margin", "hand_pregrasp",
-                    "hand_clearance", "mesh_collision", "mesh_collision_tolerance", "mesh_collision_points")
+                    "hand_clearance", "mesh_collision", "mesh_collision_tolerance", "mesh_collision_points",
+                    "mesh_collision_level")
 
 
 #: ModelConfig fields that the training data decide, not a preset (the trainer takes them from the data set): a

@@ -41,7 +41,7 @@ from graspfom.model.checkpoint import load_checkpoint
 from graspfom.model.config import INFERENCE_FIELDS, ModelConfig
 from graspfom.model.diffusion import AnchoredDiffusion
 from graspfom.meshes import surface_points
-from graspfom.model.mesh import AllowedSpace, PredictedMesh, above_plane, behind_depth, extract_meshes
+from graspfom.model.mesh import AllowedSpace, PredictedMesh, above_plane, behind_depth, extract_mesh_levels
 from graspfom.model.net import Encoded, GraspFoM
 from graspfom.model.prior import PriorOutput
 from graspfom.observation import voxel_first
@@ -68,10 +68,13 @@ class ObjectObservation:
 
 @dataclass(frozen=True)
 class ObjectPrediction:
-    """grasps best first (camera frame); mesh when asked for; reason = "" on success, else why empty."""
+    """grasps best first (camera frame); mesh when asked for; reason = "" on success, else why empty.
+    ``collision_mesh``: the surface the completion-aware hand tests used (``mesh_collision_level``), when it is
+    not the mesh itself."""
 
     grasps: GraspGroup
     mesh: PredictedMesh | None = None
+    collision_mesh: PredictedMesh | None = None
     reason: str = ""
     timings: dict[str, float] = field(default_factory=dict)
 
@@ -307,24 +310,33 @@ class GraspFoMPredictor:
         x0 = self._denoise_all(enc, seeds, rng)  # list of (S_b·K, 7), one DDIM run for all objects
         t_encode = time.perf_counter() - t0
         t1 = time.perf_counter()
+        mesh_test = cfg.mesh_collision and cfg.collision_filter and cfg.collision_hand == "physical"
         meshes: list[PredictedMesh | None] = [None] * len(prepared)
+        keepout: list[PredictedMesh | None] = [None] * len(prepared)  # the hand tests' surfaces, when not the meshes
+        wider = cfg.mesh_collision_level != 0.0 and (mesh_test or with_mesh)
         if with_mesh or cfg.width_mode == "completed":  # one feature grid for all objects, queried per slice
             features = self.model.h_surf.inference_grid(enc.latent_updated)
             preps = [p for _, p in prepared]
-            meshes = list(extract_meshes(lambda q, rows: self.model.h_surf.query_inference(features[rows], q),
-                                         [p.scale for p in preps], [p.shift for p in preps],
-                                         [p.R_cam_lat for p in preps], cfg.mesh_resolution, cfg.mesh_coarse,
-                                         cfg.mesh_refine_margin, allowed=allowed, shrink=cfg.occupancy_dilation,
-                                         smooth=cfg.mesh_smooth))
+            levels = (0.0, float(cfg.mesh_collision_level)) if wider else (0.0,)
+            decoded = extract_mesh_levels(lambda q, rows: self.model.h_surf.query_inference(features[rows], q),
+                                          [p.scale for p in preps], [p.shift for p in preps],
+                                          [p.R_cam_lat for p in preps], levels, cfg.mesh_resolution,
+                                          cfg.mesh_coarse, cfg.mesh_refine_margin, allowed=allowed,
+                                          shrink=cfg.occupancy_dilation, smooth=cfg.mesh_smooth)
+            meshes = list(decoded[0])
+            if wider:
+                keepout = list(decoded[1])
         t_mesh = time.perf_counter() - t1
         shared = None
         if scene.n > 0 and cfg.collision_hand == "physical":
             shared = Obstacles(scene.data[voxel_first(scene.data, PHYSICAL_TEST_VOXEL)])
-        mesh_test = cfg.mesh_collision and cfg.collision_filter and cfg.collision_hand == "physical"
         surfaces: list[np.ndarray | None] = [None] * len(prepared)
-        if mesh_test or cfg.width_mode == "completed":
+        if (mesh_test and not wider) or cfg.width_mode == "completed":
             surfaces = [None if m is None else decoded_surface(m, cfg.voxel_size) for m in meshes]
-        completed = completed_obstacles(surfaces) if mesh_test else None
+        completed = None
+        if mesh_test:
+            completed = completed_obstacles([None if k is None else decoded_surface(k, cfg.voxel_size)
+                                             for k in keepout] if wider else surfaces)
         out = []
         for b, (i, prep) in enumerate(prepared):
             t2 = time.perf_counter()
@@ -332,7 +344,8 @@ class GraspFoMPredictor:
             grasps = self._object_grasps(enc, b, phi[b], seeds[b], x0[b], prep, observations[i].object_id, scene,
                                          T_world_cam, shared, surface, completed)
             reason = "" if len(grasps) else "no grasp hypothesis survived the width and collision tests"
-            out.append(ObjectPrediction(grasps=grasps, mesh=meshes[b] if with_mesh else None, reason=reason,
+            out.append(ObjectPrediction(grasps=grasps, mesh=meshes[b] if with_mesh else None,
+                                        collision_mesh=keepout[b] if with_mesh else None, reason=reason,
                                         timings={"encode_and_denoise_batch": t_encode, "mesh_batch": t_mesh,
                                                  "decode": time.perf_counter() - t2}))
         return out

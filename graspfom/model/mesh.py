@@ -26,7 +26,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from graspfom.meshes import PredictedMesh, empty_mesh  # noqa: F401  (re-exported)
+from graspfom.meshes import PredictedMesh, empty_mesh, vertex_normals  # noqa: F401  (re-exported)
 
 PredictedSurface = Callable[[torch.Tensor], torch.Tensor]
 
@@ -114,17 +114,6 @@ def _cut(volume: np.ndarray, level: float, scale: float, shift: np.ndarray, R_ca
     out = volume.copy()
     out[inside] = np.minimum(volume[inside] - level, margin / voxel) + level
     return out
-
-
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(V, 3) unit area-weighted normals of a mesh with outward winding (zero for a vertex in no face)."""
-    tri = vertices[faces]
-    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length: twice the area
-    # the faces' normals summed onto their corners in the order first corners, second, third (np.add.at's order
-    # corner by corner, so the same sums to the bit; bincount is ~3x faster)
-    corners, weights = np.asarray(faces).T.reshape(-1), np.tile(fn, (3, 1))
-    n = np.stack([np.bincount(corners, weights=weights[:, a], minlength=len(vertices)) for a in range(3)], axis=1)
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 #: Taubin's steps per iteration: a shrinking one λ and an inflating one μ, |μ| > λ (Taubin 1995; pass band k ≈ 0.1).
@@ -286,12 +275,44 @@ def extract_meshes(query: BatchedSurface, scales: Sequence[float], shifts: Seque
     ``shrink`` [m]: vertices moved inward by it along their normals (a field of the objects grown by it).
     ``smooth``: Taubin iterations on each mesh's vertices before the shrink (:func:`taubin_smooth`).
     """
-    b = len(scales)
+    return extract_mesh_levels(query, scales, shifts, rotations, (level,), resolution, coarse, margin, allowed,
+                               shrink, smooth)[0]
+
+
+@torch.no_grad()
+def extract_mesh_levels(query: BatchedSurface, scales: Sequence[float], shifts: Sequence[np.ndarray],
+                        rotations: Sequence[np.ndarray], levels: Sequence[float], resolution: int = 48,
+                        coarse: int = 3, margin: float = 2.0, allowed: Sequence[AllowedSpace] = (),
+                        shrink: float = 0.0, smooth: int = 0) -> list[list[PredictedMesh]]:
+    """:func:`extract_meshes` at several logit ``levels`` from one evaluation of the field: ``out[j][i]`` is
+    object i's mesh of {logit > levels[j]}. The grid is refined around ``levels[0]``; every other level must lie
+    within ``margin`` of it, where the refined grid holds the exact logits too (so each mesh is the one
+    :func:`extract_meshes` gives at its level alone, to the refinement's cells)."""
+    levels = [float(v) for v in levels]
+    if not levels:
+        raise ValueError("extract_mesh_levels needs at least one level")
+    far = [v for v in levels[1:] if abs(v - levels[0]) >= margin]
+    if coarse > 1 and far:
+        raise ValueError(f"levels {far} lie {margin} or more from levels[0] = {levels[0]}: the coarse-to-fine grid is "
+                         f"exact only within margin = {margin} of it (use a larger margin or coarse=1)")
+    volumes = _volumes(query, len(scales), resolution, coarse, margin, levels[0])
+    return [[_mesh_from_volume(volumes[i], lv, scales[i], shifts[i], rotations[i], allowed, shrink, smooth)
+             for i in range(len(scales))] for lv in levels]
+
+
+def _volumes(query: BatchedSurface, b: int, resolution: int, coarse: int, margin: float, level: float) -> np.ndarray:
+    """(B, r, r, r) float64 logits of B objects on the voxel-centre grid: every point (``coarse`` ≤ 1), or the
+    coarse lattice interpolated and the cells within ``margin`` of ``level`` evaluated exactly."""
+    axis = _axis(resolution)
     if b == 0:
-        return []
+        return np.zeros((0, resolution, resolution, resolution))
     if coarse <= 1:
-        return [extract_mesh(lambda q, i=i: query(q, slice(i, i + 1)), scales[i], shifts[i], rotations[i],
-                             resolution, level, allowed=allowed, shrink=shrink, smooth=smooth) for i in range(b)]
+        grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
+        q = torch.as_tensor(grid, dtype=torch.float32)[None]
+        chunk = 32768
+        return np.stack([torch.cat([query(q[:, s: s + chunk], slice(i, i + 1)) for s in range(0, q.shape[1], chunk)],
+                                   dim=1)[0].reshape(resolution, resolution, resolution).double().numpy()
+                         for i in range(b)])
     n_coarse = -(-(resolution - 1) // coarse) + 1  # coarse lattice reaches (or passes) the last grid index
     axis_c = (np.arange(n_coarse) * coarse + 0.5) / resolution * 2.0 - 1.0
     lattice = np.stack(np.meshgrid(axis_c, axis_c, axis_c, indexing="ij"), -1).reshape(-1, 3)
@@ -301,11 +322,9 @@ def extract_meshes(query: BatchedSurface, scales: Sequence[float], shifts: Seque
     dense = F.interpolate(coarse_vals[:, None], size=(size,) * 3, mode="trilinear", align_corners=True)
     volumes = dense[:, 0, :resolution, :resolution, :resolution].double().numpy().copy()
     coarse_np = coarse_vals.double().numpy()
-    axis = _axis(resolution)
     for i in range(b):
         r = _refine_indices(coarse_np[i], coarse, resolution, level, margin)
         if len(r):
             fine = query(torch.as_tensor(axis[r], dtype=torch.float32)[None], slice(i, i + 1))
             volumes[i][r[:, 0], r[:, 1], r[:, 2]] = fine[0].double().numpy()
-    return [_mesh_from_volume(volumes[i], level, scales[i], shifts[i], rotations[i], allowed, shrink, smooth)
-            for i in range(b)]
+    return volumes
