@@ -103,13 +103,24 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
-def save_npz(path: Path, arrays: Mapping[str, np.ndarray], key: str) -> None:
-    """Atomically stores ``arrays`` plus the cache ``key`` they were built for."""
+def save_npz(path: Path, arrays: Mapping[str, np.ndarray], key: str, compress: bool = True) -> None:
+    """Atomically stores ``arrays`` plus the cache ``key`` they were built for; ``compress``: zip-deflated (shipped
+    data, which the repository holds) or stored as they are (the user's cache, read by every worker: an SDF grid
+    does not compress, and inflating 23 of them cost a worker 0.26 s against 0.05 s)."""
     import io
 
     buf = io.BytesIO()
-    np.savez_compressed(buf, __cache_key__=np.array(key), **{k: np.asarray(v) for k, v in arrays.items()})
+    write = np.savez_compressed if compress else np.savez
+    write(buf, __cache_key__=np.array(key), **{k: np.asarray(v) for k, v in arrays.items()})
     atomic_write_bytes(path, buf.getvalue())
+
+
+def _is_compressed(path: Path) -> bool:
+    """Whether any member of the npz file ``path`` is zip-deflated."""
+    import zipfile
+
+    with zipfile.ZipFile(path) as z:
+        return any(info.compress_type != zipfile.ZIP_STORED for info in z.infolist())
 
 
 def load_npz(path: Path, key: str) -> dict[str, np.ndarray] | None:
@@ -137,7 +148,8 @@ def cached_npz(kind: str, key: str, build: Callable[[], Mapping[str, np.ndarray]
     """Returns ``(arrays, hit)``: the cached entry for (kind, key), building and storing it on a miss.
 
     ``build()`` must return a mapping of arrays. A corrupt or mismatched file counts as a miss and is
-    overwritten.
+    overwritten. Entries are stored uncompressed (fast to read); one written compressed by an earlier release is
+    rewritten uncompressed when it is first read (same arrays).
     """
     path = (root or cache_root()) / kind / f"{key}.npz"
     try:
@@ -145,7 +157,12 @@ def cached_npz(kind: str, key: str, build: Callable[[], Mapping[str, np.ndarray]
     except CacheError:
         data = None
     if data is not None:
+        try:
+            if _is_compressed(path):
+                save_npz(path, data, key, compress=False)
+        except OSError:  # a read-only or shared cache keeps its compressed entry
+            pass
         return data, True
     data = {k: np.asarray(v) for k, v in build().items()}
-    save_npz(path, data, key)
+    save_npz(path, data, key, compress=False)
     return data, False

@@ -42,6 +42,25 @@ def test_corrupt_or_foreign_file_is_detected_and_rebuilt(tmp_path):
     assert not hit and load_npz(path, key="k1")["v"].tolist() == [0.0, 0.0]
 
 
+def test_cache_entries_are_stored_uncompressed_and_older_compressed_ones_rewritten_on_first_read(tmp_path):
+    import zipfile
+
+    def stored(path):
+        with zipfile.ZipFile(path) as z:
+            return {i.compress_type for i in z.infolist()} == {zipfile.ZIP_STORED}
+
+    grid = np.random.default_rng(0).standard_normal((16, 16, 16)).astype(np.float32)
+    cached_npz("sdf", "new", lambda: {"grid": grid}, root=tmp_path)
+    assert stored(tmp_path / "sdf" / "new.npz")
+    old = tmp_path / "sdf" / "old.npz"
+    save_npz(old, {"grid": grid}, key="old")  # compressed, as every entry was before
+    assert not stored(old)
+    data, hit = cached_npz("sdf", "old", lambda: pytest.fail("a hit must not rebuild"), root=tmp_path)
+    assert hit and stored(old)
+    np.testing.assert_array_equal(data["grid"], grid)
+    np.testing.assert_array_equal(load_npz(old, "old")["grid"], grid)
+
+
 def test_cache_root_honours_env(monkeypatch, tmp_path):
     from assets.cache import cache_root
 
