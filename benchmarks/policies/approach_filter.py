@@ -83,7 +83,6 @@ from graspfom.grasp import DEFAULT_GRIPPER, GraspGroup
 from graspfom.grasp.approach_check import (Obstacles, approach_below_plane, approach_collides, closing_box,
                                            off_table)
 from graspfom.grasp.contacts import contact_friction
-from graspfom.grasp.gripper import PAD_FRICTION
 from graspfom.grasp.lever import gravity_lever
 from graspfom.grasp.reach import PANDA_REACH, ReachModel
 from graspfom.grasp.transforms import transform_points

@@ -101,8 +101,6 @@ REFINED = ("024_bowl", "025_mug", "065-b_cups", "065-d_cups", "005_tomato_soup_c
 
 def calibration_pile(previous: bool, seed: int):
     """A settled Clutter-v0 pile of :data:`REFINED` with the previous or the current physics."""
-    import dataclasses
-
     import gymnasium
 
     import graspfom  # noqa: F401
