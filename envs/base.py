@@ -18,7 +18,9 @@ compare equal when they time the same stages, so Gymnasium's determinism checks 
 
 Info values keep one type per key (vector envs stack them): ``lifted_slot`` and ``graspnet_id`` are
 -1 when there is none, ``lifted_name`` is ``""``, ``grasp_world`` is all zeros (not a pose) when the grasp
-could not be posed.
+could not be posed. ``aimed_slot`` / ``aimed_name`` name the object the grasp aimed at (the one nearest its
+centre before the hand moved; -1 / ``""`` when the row was unusable), whatever the outcome: what a failure
+was a failure on.
 
 Version history: v0 — initial release; recalibrated before any protocol was published (the Panda hand's
 70 N grip, settling without sleep until the scene has been at rest for 0.2 s, see ``sim``). Published
@@ -288,6 +290,8 @@ class GraspEnv(gym.Env):
             "graspnet_id": -1 if asset is None or asset.graspnet_id is None else int(asset.graspnet_id),
             "lifted_name": "" if asset is None else asset.name,
             "lifted_slots": tuple(int(s) for s in result.lifted_slots),
+            "aimed_slot": -1 if result.aimed_slot is None else int(result.aimed_slot),
+            "aimed_name": "" if result.aimed_slot is None else self._assets[result.aimed_slot].name,
             "reward_success": reward,
             "width_clipped": bool(result.width_clipped),
             "flipped": bool(result.flipped),

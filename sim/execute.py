@@ -253,6 +253,7 @@ class Attempt:
         self.timings: dict[str, float] = {}
         self.details: dict[str, float] = {}  # of the motion itself (the arrival); merged into the result
         self.frames: list[np.ndarray] = []
+        self.aimed_slot: int | None = None  # the object nearest the grasp centre before the hand moved
         self.monitor = PhysicsMonitor(model, data)
         self._t_start = time.perf_counter()
         self._t_rec = 0.0
@@ -325,6 +326,8 @@ class Attempt:
                                        f"rotation is not orthonormal within 1e-3 (error {invalid:.3g})"))
         unplanned = PreparedGrasp(float(checked.widths[0]), clipped, T_wc @ checked.poses[0], False,
                                   WaypointPlan(None, {}, False))
+        aimed = nearest_slot(self.model, self.data, self.index, unplanned.grasp_world[:3, 3])
+        self.aimed_slot = aimed if aimed >= 0 else None
         self.timings["check"] = time.perf_counter() - t_start
         problem = placement_problem(T_tcp)
         if problem:
@@ -443,4 +446,4 @@ class Attempt:
         return AttemptResult(verdict.outcome, verdict.reason, verdict.held_slot, timings,
                              ik_residual=grasp.plan.residual, width_clipped=grasp.width_clipped,
                              grasp_world=grasp.grasp_world, flipped=grasp.flipped, lifted_slots=verdict.lifted_slots,
-                             details=details, frames=tuple(self.frames))
+                             aimed_slot=self.aimed_slot, details=details, frames=tuple(self.frames))

@@ -100,6 +100,8 @@ class AttemptResult:
         grasp_world: (4, 4) ``T_world_grasp`` executed (GraspNet gripper axes), None if not computable.
         flipped: the grasp was executed rotated 180° about its approach axis (gripper symmetry).
         lifted_slots: slots that rose >= success_height.
+        aimed_slot: the object slot the grasp aimed at — the one nearest its centre before the hand moved
+            (:func:`sim.outcome.nearest_slot`) — or None (no usable grasp, no object).
         details: extra measurements (finger opening after closing, contact forces, ...).
         frames: third-person RGB frames (H, W, 3) uint8 of the attempt's motion, about 25 per simulated
             second, when it was executed with ``record=True``; else empty.
@@ -114,6 +116,7 @@ class AttemptResult:
     grasp_world: np.ndarray | None = None
     flipped: bool = False
     lifted_slots: tuple[int, ...] = ()
+    aimed_slot: int | None = None
     details: dict[str, float] = field(default_factory=dict)
     frames: tuple[np.ndarray, ...] = ()
 

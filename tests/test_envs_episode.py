@@ -41,8 +41,11 @@ def _top_down_episode(env, seed):
         obs, reward, terminated, truncated, info = env.step(highest_object_grasp(env, info, failed))
         outcomes.append(info["outcome"])
         assert reward == (1.0 if info["outcome"] == "success" else 0.0)
+        assert info["aimed_slot"] == target  # the baseline's grasp is centred on its target's top
+        assert info["aimed_name"] == env.unwrapped.scene_assets[target].name
         if info["outcome"] == "success":
             slot = info["lifted_slot"]
+            assert slot == info["aimed_slot"]
             assert info["objects"][slot]["status"] == "cleared" and info["objects"][slot]["removed"]
             assert info["graspnet_id"] == env.unwrapped.scene_assets[slot].graspnet_id >= 0
         else:

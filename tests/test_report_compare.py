@@ -104,3 +104,20 @@ def test_collision_kinds_read_from_reasons():
     assert collision_kind(f"{prefix} (link4 on slot 4 15 N, link5 on slot 4 15 N)") == "arm on an object"
     assert collision_kind(f"{prefix} (finger_left on the table 40 N)") == "on the table"
     assert collision_kind(prefix) == "not named"  # a row written before the pairs were named
+
+
+def test_per_object_counts_what_each_grasp_aimed_at_and_the_report_lists_it(tmp_path):
+    from benchmarks.analysis.summary import per_object
+
+    attempts, episodes = _runs([["success", "slipped", "success"], ["collision", "success"]], "A")
+    names = ["bowl", "bowl", "can", "bowl", ""]  # the last row's grasp was unusable: no object named
+    for row, name in zip(attempts, names):
+        row["aimed_name"] = name
+    table = per_object(attempts)
+    assert list(table) == ["bowl", "can"]  # most failures first
+    assert table["bowl"] == {"attempts": 3, "successes": 1, "outcomes": {"collision": 1, "slipped": 1, "success": 1}}
+    assert table["can"] == {"attempts": 1, "successes": 1, "outcomes": {"success": 1}}
+    text = write_report([_store(tmp_path / "A", (attempts, episodes), "A")], tmp_path / "rep").read_text()
+    assert "## Per object" in text and "| bowl | 1/3 (coll 1, slip 1) |" in text and "| can | 1/1 |" in text
+    old = write_report([_store(tmp_path / "B", B, "B")], tmp_path / "rep_old").read_text()
+    assert "## Per object" not in old  # rows written before the name was recorded

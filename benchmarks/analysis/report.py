@@ -18,7 +18,8 @@ import numpy as np  # noqa: E402
 from benchmarks.run.records import read_jsonl  # noqa: E402
 from benchmarks.run.rows import AttemptRow, EpisodeRow, attempt_rows, episode_rows  # noqa: E402
 from benchmarks.analysis.ap_success import ap_success_section
-from benchmarks.analysis.summary import COLLISION_KINDS, collision_kind, memory_trend, summarize  # noqa: E402
+from benchmarks.analysis.summary import (COLLISION_KINDS, collision_kind, memory_trend, per_object,  # noqa: E402
+                                         summarize)
 
 OUTCOME_ORDER = ("success", "multiple", "empty", "slipped", "collision", "unreachable", "invalid")
 
@@ -117,6 +118,34 @@ def _plot_outcomes(labels, summaries, path: Path) -> None:
     plt.close(fig)
 
 
+#: Short outcome names for the per-object table.
+_SHORT = {"multiple": "mult", "empty": "empty", "slipped": "slip", "collision": "coll", "unreachable": "unreach",
+          "invalid": "inval"}
+
+
+def per_object_section(labels: Sequence[str], tables: Sequence[dict[str, dict[str, Any]]]) -> list[str]:
+    """The report's per-object lines: for each object (the first run's most failed first), each run's lifted /
+    attempts aimed at it and its failures by outcome; none when no run names its objects."""
+    if not any(tables):
+        return []
+    names = list(dict.fromkeys(name for t in tables for name in t))
+    lines = ["", "## Per object", "",
+             "Attempts by the object each grasp aimed at (the one nearest the grasp centre before the hand moved): "
+             "lifted / attempts, then the failures by outcome.", "",
+             "| object | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
+    for name in names:
+        cells = []
+        for t in tables:
+            row = t.get(name)
+            if row is None:
+                cells.append("–")
+                continue
+            fails = ", ".join(f"{_SHORT.get(o, o)} {n}" for o, n in row["outcomes"].items() if o != "success")
+            cells.append(f"{row['successes']}/{row['attempts']}" + (f" ({fails})" if fails else ""))
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def write_report(run_dirs: Sequence[str | Path], out: str | Path, videos: Sequence[Path] = ()) -> Path:
     """Writes ``out/report.md`` and its PNGs; returns the report path."""
     out = Path(out)
@@ -141,6 +170,7 @@ def write_report(run_dirs: Sequence[str | Path], out: str | Path, videos: Sequen
                   "| run | " + " | ".join(COLLISION_KINDS) + " |", "|---" * (len(COLLISION_KINDS) + 1) + "|"]
         lines += [f"| {label} | " + " | ".join(str(k.get(c, 0)) for c in COLLISION_KINDS) + " |"
                   for label, k in zip(labels, kinds)]
+    lines += per_object_section(labels, [per_object(run.attempts) for run in loaded])
     if ap_lines:
         lines += ["", "## Does offline AP predict a lift?", "",
                   "Each attempt's observation: the AP of the policy's ranked list against whether its top grasp "

@@ -108,6 +108,19 @@ def summarize(attempts: AttemptRows, episodes: EpisodeRows, rng: np.random.Gener
     return summary
 
 
+def per_object(attempts: AttemptRows) -> dict[str, dict[str, Any]]:
+    """Object name → ``{"attempts", "successes", "outcomes"}`` over the attempts that aimed at it (``AttemptRow
+    .aimed_name``), the objects with most failures first; rows without a name (unusable grasps, runs written
+    before the name was recorded) are left out."""
+    table: dict[str, Counter] = {}
+    for r in attempt_rows(attempts):
+        if r.aimed_name:
+            table.setdefault(r.aimed_name, Counter())[r.outcome] += 1
+    rows = {name: {"attempts": sum(c.values()), "successes": c.get("success", 0),
+                   "outcomes": dict(sorted(c.items()))} for name, c in table.items()}
+    return dict(sorted(rows.items(), key=lambda kv: (kv[1]["successes"] - kv[1]["attempts"], kv[0])))
+
+
 def compare_runs(a_attempts: AttemptRows, a_episodes: EpisodeRows, b_attempts: AttemptRows,
                  b_episodes: EpisodeRows, rng: np.random.Generator) -> dict[str, Any]:
     """Paired comparison of run A against run B over the episodes both ran.

@@ -117,7 +117,8 @@ def run_episode(
         attempts.append(AttemptRow(
             key, attempt=len(attempts), outcome=str(info.get("outcome")), reason=str(info.get("reason", "")),
             reward=float(reward), grasp=tuple(action.tolist()), graspnet_id=_none_if_negative(info.get("graspnet_id")),
-            lifted_slot=_none_if_negative(info.get("lifted_slot")), num_grasps=len(out.grasps), timings=timings,
+            lifted_slot=_none_if_negative(info.get("lifted_slot")), aimed_name=str(info.get("aimed_name", "")),
+            num_grasps=len(out.grasps), timings=timings,
             metrics=metrics,
         ))
         if on_attempt is not None:

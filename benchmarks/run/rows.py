@@ -64,6 +64,8 @@ class AttemptRow:
         grasp: the 17 floats executed (graspnetAPI row, camera frame of the observation).
         graspnet_id: GraspNet id of the lifted object, None when none was lifted (or it has no id).
         lifted_slot: scene slot of the lifted object, or None.
+        aimed_name: the object the grasp aimed at (the env's ``aimed_name``: nearest the grasp centre before the
+            hand moved), whatever the outcome; "" when unknown (unusable rows, runs written before it was recorded).
         num_grasps: length of the policy's ranked list.
         timings: stage → wall-clock seconds (``policy``, ``policy_<stage>``, ``sim_<stage>``, ``step``, ...).
         metrics: offline metrics of the observation (:data:`METRIC_KEYS` that were computed, or the names a
@@ -78,6 +80,7 @@ class AttemptRow:
     grasp: tuple[float, ...]
     graspnet_id: int | None
     lifted_slot: int | None = None
+    aimed_name: str = ""
     num_grasps: int = 0
     timings: Mapping[str, float] = field(default_factory=dict)
     metrics: Mapping[str, float | None] = field(default_factory=dict)
@@ -85,7 +88,7 @@ class AttemptRow:
     REQUIRED: ClassVar[tuple[str, ...]] = KEY_FIELDS + ("attempt", "outcome", "reason", "reward", "grasp",
                                                         "graspnet_id")
     #: Keys of the fields other than timings and metrics.
-    FIELD_KEYS: ClassVar[tuple[str, ...]] = REQUIRED + ("lifted_slot", "num_grasps")
+    FIELD_KEYS: ClassVar[tuple[str, ...]] = REQUIRED + ("lifted_slot", "aimed_name", "num_grasps")
 
     @property
     def success(self) -> bool:
@@ -96,7 +99,7 @@ class AttemptRow:
         row = self.key.as_json()
         row.update(attempt=self.attempt, outcome=self.outcome, reason=self.reason, reward=self.reward,
                    grasp=list(self.grasp), graspnet_id=self.graspnet_id, lifted_slot=self.lifted_slot,
-                   num_grasps=self.num_grasps)
+                   aimed_name=self.aimed_name, num_grasps=self.num_grasps)
         row.update({TIMING_PREFIX + k: v for k, v in self.timings.items()})
         row.update(self.metrics)
         return row
@@ -108,7 +111,7 @@ class AttemptRow:
             key=EpisodeKey.from_json(row), attempt=int(row["attempt"]), outcome=str(row["outcome"]),
             reason=str(row["reason"]), reward=float(row["reward"]), grasp=tuple(float(v) for v in row["grasp"]),
             graspnet_id=_optional_int(row["graspnet_id"]), lifted_slot=_optional_int(row.get("lifted_slot")),
-            num_grasps=int(row.get("num_grasps", 0)),
+            aimed_name=str(row.get("aimed_name") or ""), num_grasps=int(row.get("num_grasps", 0)),
             timings={k[len(TIMING_PREFIX):]: float(v) for k, v in row.items()
                      if k.startswith(TIMING_PREFIX) and v is not None},
             metrics={k: v for k, v in row.items() if k not in cls.FIELD_KEYS and not k.startswith(TIMING_PREFIX)},
