@@ -97,21 +97,26 @@ class PhysicsMonitor:
 
 def nearest_slot(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex, point: np.ndarray) -> int:
     """The object slot whose collision geometry lies nearest ``point`` (world frame [m]) — the object a grasp
-    centred there aims at; −1 without objects. Mesh geoms by their nearest vertex, others by their centre."""
-    best, best_d = -1, np.inf
-    for g in np.nonzero(index.geom_slot >= 0)[0]:
-        if model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0:
-            continue  # visual only
-        pos, R = data.geom_xpos[g], data.geom_xmat[g].reshape(3, 3)
-        mesh = model.geom_dataid[g]
-        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH and mesh >= 0:
-            adr, n = model.mesh_vertadr[mesh], model.mesh_vertnum[mesh]
-            d = float(np.min(np.linalg.norm(model.mesh_vert[adr:adr + n] @ R.T + pos - point, axis=1)))
-        else:
-            d = float(np.linalg.norm(pos - point))
-        if d < best_d:
-            best, best_d = int(index.geom_slot[g]), d
-    return best
+    centred there aims at; −1 without objects. Mesh geoms by their nearest vertex, others by their centre (the
+    point taken into each geom's frame, all geoms at once)."""
+    solid = (index.geom_slot >= 0) & ~((model.geom_contype == 0) & (model.geom_conaffinity == 0))  # not visual-only
+    geoms = np.nonzero(solid)[0]
+    if len(geoms) == 0:
+        return -1
+    p = np.asarray(point, dtype=np.float64)
+    offset = p - data.geom_xpos[geoms]  # (G, 3)
+    dist = np.linalg.norm(offset, axis=1)
+    data_id = model.geom_dataid[geoms]
+    mesh = np.nonzero((model.geom_type[geoms] == mujoco.mjtGeom.mjGEOM_MESH) & (data_id >= 0))[0]
+    if len(mesh):
+        R = data.geom_xmat[geoms[mesh]].reshape(-1, 3, 3)
+        local = np.einsum("gji,gj->gi", R, offset[mesh])  # Rᵀ (p − pos): the point in each mesh geom's frame
+        adr, n = model.mesh_vertadr[data_id[mesh]], model.mesh_vertnum[data_id[mesh]]
+        first = np.concatenate([[0], np.cumsum(n)[:-1]])  # each geom's first row in the stacked vertices
+        rows = np.repeat(adr - first, n) + np.arange(int(n.sum()))
+        d = np.linalg.norm(model.mesh_vert[rows] - np.repeat(local, n, axis=0), axis=1)
+        dist[mesh] = np.minimum.reduceat(d, first)
+    return int(index.geom_slot[geoms[int(np.argmin(dist))]])
 
 
 def describe_contacts(model: mujoco.MjModel, index: SceneIndex,
