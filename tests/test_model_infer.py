@@ -18,7 +18,9 @@ from graspfom.model.infer import (centred_widths, centred_widths_by_seed, hand_c
                                   local_widths, seeds_per_object)
 from graspfom.model.synthetic import splat_partial_view
 
-CFG = MODEL_PRESETS["gfom-tiny"]
+#: An untrained tiny model: its occupancy logits sit near 0 throughout the cube, so the default lower collision level
+#: (mesh_collision_level −1) would wall in every hand; these tests are about the inference machinery, at level 0.
+CFG = dataclasses.replace(MODEL_PRESETS["gfom-tiny"], mesh_collision_level=0.0)
 K_CAM = np.array([[600.0, 0.0, 160.0], [0.0, 600.0, 120.0], [0.0, 0.0, 1.0]])
 
 

@@ -86,8 +86,10 @@ def test_completion_aware_nms_keeps_hands_clear_of_every_decoded_mesh(completion
     hits = {True: 0, False: 0}
     for on, out, _ in rows:
         assert len(out.grasps) > 0 and len(out.meshes) >= 3
-        # what the model tests against: every object's decoded surface, the target's own hidden back included
-        obstacles = completed_obstacles([decoded_surface(m, cfg.voxel_size) for m in out.meshes.values()])
+        # what the model tests against: every object's decoded surface at the collision level (mesh_collision_level,
+        # out.collision_meshes), the target's own hidden back included
+        obstacles = completed_obstacles([decoded_surface(out.collision_meshes.get(label, m), cfg.voxel_size)
+                                         for label, m in out.meshes.items()])
         hit = approach_collides(obstacles, out.grasps, cfg.hand_open_margin, cfg.hand_pregrasp,
                                 min_points=cfg.mesh_collision_points, clearance=-cfg.mesh_collision_tolerance)
         hits[on] += int(hit.sum())

@@ -152,7 +152,11 @@ class ModelConfig:
             25 → 42 (the grasps taken instead on the upturned bowl's dome), GSR 88.6 → 88.7 %, cleared −0.6 points
             [−2.4, +1.1], +0.03 s per 5-object view (a second level set); with the approach filter's
             ``contact_mu=1`` too: GSR 90.9 %, DR 87.3 % (cleared −2.3 [−4.5, −0.2]), 92.2 % at the oracle's
-            declutter rate against 92.3 % without — fewer collisions, no more lifts. 0 by default.
+            declutter rate against 92.3 % without — fewer collisions, no more lifts. −1 by default (this
+            release): over four 200-episode runs (Clutter-v0 seeds 0 and 1, pile-seen-v2, pile-novel-v2) approach
+            collisions 108 → 49, `slipped` 134 → 160, 3456 lifts in 3813 attempts against 3443 in 3837 (GSR 89.7 →
+            90.6 %), first grasps lifted by one only 10 vs 2 (McNemar p = 0.04), cleared −0.6 / +0.5 / +1.2 /
+            +0.2 points; 0 gives the releases before.
     """
 
     latent_channels: int = 8
@@ -221,7 +225,7 @@ class ModelConfig:
     mesh_collision: bool = True
     mesh_collision_tolerance: float = 0.002
     mesh_collision_points: int = 1
-    mesh_collision_level: float = 0.0
+    mesh_collision_level: float = -1.0
 
     def __post_init__(self) -> None:
         for name, allowed in (("prior", PRIOR_KINDS), ("width_mode", WIDTH_MODES), ("view_term", VIEW_TERMS),
