@@ -35,10 +35,15 @@ def volume_centroid(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return (vol[:, None] * tri.sum(axis=1) / 4.0).sum(axis=0) / vol.sum()
 
 
+def _face_cross(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(F, 3) each face's edge cross product (b − a) × (c − a): outward for outward winding, twice its area long."""
+    tri = vertices[faces]
+    return np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+
+
 def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(V, 3) unit area-weighted normals of a mesh with outward winding (zero for a vertex in no face)."""
-    tri = vertices[faces]
-    fn = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # length: twice the area
+    fn = _face_cross(vertices, faces)
     # the faces' normals summed onto their corners in the order first corners, second, third (np.add.at's order
     # corner by corner, so the same sums to the bit; bincount is ~3x faster)
     corners, weights = np.asarray(faces).T.reshape(-1), np.tile(fn, (3, 1))
@@ -66,6 +71,6 @@ def oriented_surface_points(mesh: PredictedMesh) -> tuple[np.ndarray, np.ndarray
         return np.zeros((0, 3)), np.zeros((0, 3))
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces)
-    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    fn = _face_cross(v, f)
     fn = fn / np.maximum(np.linalg.norm(fn, axis=1, keepdims=True), 1e-300)
     return surface_points(mesh), np.concatenate([vertex_normals(v, f), fn])

@@ -72,7 +72,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, replace
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Iterator, Mapping, Sequence
 
 import numpy as np
 
@@ -467,18 +467,23 @@ def _no_grasp(out: PolicyOutput, t0: float, reason: str) -> PolicyOutput:
     return replace(out, grasps=GraspGroup(), reasons={**out.reasons, 0: reason}, timings=timings)
 
 
+def _by_target(grasps: GraspGroup, meshes: Mapping[int, PredictedMesh]) -> Iterator[tuple[np.ndarray, PredictedMesh]]:
+    """(the grasps' rows, their target's mesh) for each target object with a non-empty mesh (mask label = object
+    id + 1)."""
+    ids = grasps.object_ids.astype(np.int64)
+    for oid in np.unique(ids):
+        mesh = meshes.get(int(oid) + 1)
+        if mesh is not None and not mesh.is_empty:
+            yield np.nonzero(ids == oid)[0], mesh
+
+
 def needs_friction(grasps: GraspGroup, meshes: Mapping[int, PredictedMesh], open_margin: float) -> np.ndarray:
     """(N,) the friction coefficient each grasp's first contacts on its target's mesh need (the larger of the two
     pads', :func:`graspfom.grasp.contacts.contact_friction` on the mesh's vertices and face centroids with their
     normals; meshes by mask label = object id + 1, the grasps' frame); 0 where the target has no mesh or too few
     mesh points between the fingers."""
     need = np.zeros(len(grasps))
-    ids = grasps.object_ids.astype(np.int64)
-    for oid in np.unique(ids):
-        mesh = meshes.get(int(oid) + 1)
-        if mesh is None or mesh.is_empty:
-            continue
-        rows = np.nonzero(ids == oid)[0]
+    for rows, mesh in _by_target(grasps, meshes):
         points, normals = oriented_surface_points(mesh)
         mu = contact_friction(grasps[rows], points, normals, open_margin)
         need[rows] = np.nan_to_num(mu, nan=0.0).max(axis=1)
@@ -489,13 +494,8 @@ def mesh_levers(grasps: GraspGroup, meshes: Mapping[int, PredictedMesh], T_world
     """(N,) gravity lever [m] of each grasp (world frame) about the centre of mass of its object's predicted
     mesh (mask label = object id + 1; camera frame, uniform density); NaN where the object has no mesh."""
     lever = np.full(len(grasps), np.nan)
-    ids = grasps.object_ids.astype(np.int64)
-    for oid in np.unique(ids):
-        mesh = meshes.get(int(oid) + 1)
-        if mesh is None or mesh.is_empty:
-            continue
+    for rows, mesh in _by_target(grasps, meshes):
         com = transform_points(T_world_cam, volume_centroid(mesh.vertices, mesh.faces)[None])[0]
-        rows = np.nonzero(ids == oid)[0]
         lever[rows] = gravity_lever(grasps[rows], com)
     return lever
 

@@ -231,12 +231,17 @@ def extract_mesh(logits_fn: PredictedSurface, scale: float, shift: np.ndarray, R
 
     Returns an empty mesh when the level set does not cross the grid (nothing or everything inside).
     """
+    volume = _dense_volume(logits_fn, resolution, chunk)
+    return _mesh_from_volume(volume, level, scale, shift, R_cam_lat, allowed, shrink, smooth)
+
+
+def _dense_volume(logits_fn: PredictedSurface, resolution: int, chunk: int = 32768) -> np.ndarray:
+    """(r, r, r) float64 logits of one object at every voxel centre, queried ``chunk`` points at a time."""
     axis = _axis(resolution)
     grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
     q = torch.as_tensor(grid, dtype=torch.float32)[None]
     values = torch.cat([logits_fn(q[:, s : s + chunk]) for s in range(0, q.shape[1], chunk)], dim=1)
-    volume = values[0].reshape(resolution, resolution, resolution).double().numpy()
-    return _mesh_from_volume(volume, level, scale, shift, R_cam_lat, allowed, shrink, smooth)
+    return values[0].reshape(resolution, resolution, resolution).double().numpy()
 
 
 def _refine_indices(coarse_values: np.ndarray, stride: int, resolution: int, level: float, margin: float
@@ -307,12 +312,7 @@ def _volumes(query: BatchedSurface, b: int, resolution: int, coarse: int, margin
     if b == 0:
         return np.zeros((0, resolution, resolution, resolution))
     if coarse <= 1:
-        grid = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), axis=-1).reshape(-1, 3)
-        q = torch.as_tensor(grid, dtype=torch.float32)[None]
-        chunk = 32768
-        return np.stack([torch.cat([query(q[:, s: s + chunk], slice(i, i + 1)) for s in range(0, q.shape[1], chunk)],
-                                   dim=1)[0].reshape(resolution, resolution, resolution).double().numpy()
-                         for i in range(b)])
+        return np.stack([_dense_volume(lambda q, i=i: query(q, slice(i, i + 1)), resolution) for i in range(b)])
     n_coarse = -(-(resolution - 1) // coarse) + 1  # coarse lattice reaches (or passes) the last grid index
     axis_c = (np.arange(n_coarse) * coarse + 0.5) / resolution * 2.0 - 1.0
     lattice = np.stack(np.meshgrid(axis_c, axis_c, axis_c, indexing="ij"), -1).reshape(-1, 3)
